@@ -9,6 +9,7 @@ import pytest
 
 from magswim.lab.emulator import RoboClawEmulator
 from magswim.lab.roboclaw import (
+    STATUS_STOP_MASK,
     CoilDriver,
     CoilDriverError,
     CoilLimits,
@@ -21,6 +22,7 @@ from magswim.lab.roboclaw import (
     RoboClawProtocolError,
     RoboClawTimeout,
     StatusFlag,
+    decode_status,
 )
 
 BAUD = 115200
@@ -165,8 +167,9 @@ def test_overcurrent_faults_and_stops(emulator: RoboClawEmulator, coils: CoilDri
     coils.arm(CoilLimits(max_duty=0.6, max_current=2.0))
     coils.set_duty(0.5, 0.0)  # 6 A steady state
     time.sleep(0.03)
-    with pytest.raises(CoilOvercurrentError, match="over-current"):
+    with pytest.raises(CoilOvercurrentError, match="over-current") as info:
         coils.read_currents()
+    assert info.value.currents is not None and info.value.currents[0] > 2.0
     assert coils.state is CoilState.FAULT
     assert emulator.duty_raw == (0, 0) and last_is_zero_both(emulator)
 
@@ -174,9 +177,11 @@ def test_overcurrent_faults_and_stops(emulator: RoboClawEmulator, coils: CoilDri
 def test_rearm_after_fault_must_be_explicit(emulator: RoboClawEmulator, coils: CoilDriver) -> None:
     coils.arm(LIMITS)
     coils.set_duty(0.2, 0.2)
-    emulator.drop_replies(3)
-    with pytest.raises(RoboClawTimeout):
-        coils.set_duty(0.3, 0.3)
+    n = coils.max_consecutive_failures
+    emulator.drop_replies(3 * n)  # every attempt of n transactions in a row
+    for _ in range(n):
+        with pytest.raises(RoboClawTimeout):
+            coils.set_duty(0.3, 0.3)
     assert coils.state is CoilState.FAULT
     with pytest.raises(CoilStateError, match="reset_fault"):
         coils.arm(LIMITS)
@@ -208,24 +213,85 @@ def test_dropped_replies_fault_and_go_safe(emulator: RoboClawEmulator, coils: Co
     coils.arm(LIMITS)
     coils.set_duty(0.2, 0.2)
     retries_before = coils.link.stats.retries
-    emulator.drop_replies(3)
+    assert coils.max_consecutive_failures == 3  # the default
+    emulator.drop_replies(3 * 3)
+    for k in (1, 2):  # failed transactions below the limit: raised, but no fault
+        with pytest.raises(RoboClawTimeout, match="DUTY_M1M2") as info:
+            coils.set_duty(0.3, 0.3)
+        assert coils.state is CoilState.RUNNING
+        assert coils.duty == (0.2, 0.2)  # the last acknowledged duty
+        assert coils.link.stats.consecutive_failures == k
+        assert f"{k} of 3 consecutive" in " ".join(info.value.__notes__)
     with pytest.raises(RoboClawTimeout, match="DUTY_M1M2") as info:
         coils.set_duty(0.3, 0.3)
-    assert coils.link.stats.retries - retries_before == 2
+    assert coils.link.stats.retries - retries_before == 3 * 2
     assert coils.state is CoilState.FAULT
     assert "fault" in " ".join(info.value.__notes__)
     # the safe stop that followed got through
     assert emulator.duty_raw == (0, 0) and last_is_zero_both(emulator)
+    health = coils.link_health()
+    assert health["failed_transactions"] == 3 and health["consecutive_failures"] == 0
+    assert health["driver_tolerated_failures"] == 2 and health["driver_faults"] == 1
+    assert health["state"] == "fault"
 
 
-def test_corrupted_ack_faults(emulator: RoboClawEmulator, coils: CoilDriver) -> None:
+def test_success_resets_the_failure_count(emulator: RoboClawEmulator, coils: CoilDriver) -> None:
+    coils.arm(LIMITS)
+    coils.set_duty(0.2, 0.2)
+    for _ in range(3):  # 2 failures, 1 success, 2 failures, ...: never 3 in a row
+        emulator.drop_replies(3 * 2)
+        for _ in range(2):
+            with pytest.raises(RoboClawTimeout):
+                coils.set_duty(0.3, 0.3)
+        coils.set_duty(0.25, 0.25)
+        assert coils.link.stats.consecutive_failures == 0
+    assert coils.state is CoilState.RUNNING
+    assert coils.link.stats.failed_transactions == 6
+    assert emulator.duty_raw == (round(0.25 * 32767),) * 2
+
+
+def test_strict_driver_faults_on_first_failure(emulator: RoboClawEmulator) -> None:
+    driver = make_driver(emulator, max_consecutive_failures=1)
+    driver.connect()
+    try:
+        driver.arm(LIMITS)
+        driver.set_duty(0.2, 0.2)
+        emulator.drop_replies(3)
+        with pytest.raises(RoboClawTimeout):
+            driver.heartbeat()
+        assert driver.state is CoilState.FAULT
+        assert emulator.duty_raw == (0, 0)
+    finally:
+        driver.close()
+
+
+def test_corrupted_ack_is_retried_not_a_fault(
+    emulator: RoboClawEmulator, coils: CoilDriver
+) -> None:
     coils.arm(LIMITS)
     coils.set_duty(0.2, 0.2)
     emulator.corrupt_replies(1)
-    with pytest.raises(RoboClawProtocolError, match="0xFF"):
+    coils.set_duty(0.3, 0.3)  # garbled ACK: retried, and the retry is acknowledged
+    assert coils.state is CoilState.RUNNING
+    assert coils.link.stats.garbage_bytes == 1 and coils.link.stats.retries == 1
+    assert emulator.duty_raw == (round(0.3 * 32767),) * 2
+
+
+def test_corrupted_acks_fault_after_consecutive_failures(
+    emulator: RoboClawEmulator, coils: CoilDriver
+) -> None:
+    coils.arm(LIMITS)
+    coils.set_duty(0.2, 0.2)
+    emulator.corrupt_replies(3 * 3)
+    for _ in range(2):
+        with pytest.raises(RoboClawProtocolError, match="expected 0xFF, got 0x00"):
+            coils.set_duty(0.3, 0.3)
+        assert coils.state is CoilState.RUNNING
+    with pytest.raises(RoboClawProtocolError, match="expected 0xFF, got 0x00"):
         coils.set_duty(0.3, 0.3)
     assert coils.state is CoilState.FAULT
-    assert emulator.duty_raw == (0, 0)
+    assert coils.link.stats.garbage_bytes == 9
+    assert emulator.duty_raw == (0, 0) and last_is_zero_both(emulator)
 
 
 def test_corrupted_replies_are_retried_then_fault(
@@ -234,44 +300,61 @@ def test_corrupted_replies_are_retried_then_fault(
     coils.arm(LIMITS)
     coils.set_duty(0.2, 0.2)
     n_before = len(emulator.received)
-    emulator.corrupt_replies(3)
+    emulator.corrupt_replies(3 * 3)
+    for _ in range(2):
+        with pytest.raises(RoboClawCRCError):
+            coils.read_currents()
+        assert coils.state is CoilState.RUNNING
     with pytest.raises(RoboClawCRCError):
         coils.read_currents()
     commands = [r.command for r in emulator.received[n_before:]]
-    assert commands == [49, 49, 49, 34]  # three attempts, then the safe stop
+    assert commands == [49] * 9 + [34]  # 3 x three attempts, then the safe stop
     assert coils.state is CoilState.FAULT
+    assert coils.link.stats.crc_errors == 9
     assert emulator.duty_raw == (0, 0)
 
 
+@pytest.mark.parametrize("failures", [1, 3])
 @pytest.mark.parametrize("fault", ["silence", "disconnect"])
 def test_lost_controller_ends_at_zero_within_period_plus_timeout(
-    emulator: RoboClawEmulator, coils: CoilDriver, fault: str, wait_until
+    emulator: RoboClawEmulator, fault: str, failures: int, wait_until
 ) -> None:
     expected_error = RoboClawTimeout if fault == "silence" else RoboClawConnectionError
-    coils.arm(LIMITS)
-    t_inject = math.nan
-    error: RoboClawError | None = None
-    for k in range(50):  # a 20 ms control loop
-        if k == 5:
-            t_inject = time.monotonic()
-            emulator.go_silent() if fault == "silence" else emulator.disconnect()
-        try:
-            coils.set_duty(0.3, -0.3)
-        except RoboClawError as exc:
-            error = exc
-            break
-        time.sleep(CONTROL_PERIOD)
-    assert isinstance(error, expected_error)
-    assert coils.state is CoilState.FAULT
-    assert coils.link.stats.retries >= 2  # it retried before giving up
-    assert "NOT acknowledged" in (coils.fault_reason or "")
-    t_zero = wait_until(lambda: emulator.duty_raw == (0, 0), 1.0, "controller stop")
-    # The driver could not reach the controller, so the controller's own serial timeout
-    # stopped the coils -- within one control period plus that timeout of the fault.
-    t_stop = emulator.timeout_stops[-1]
-    assert t_stop - emulator.last_valid_time >= coils.controller_timeout
-    assert t_stop - t_inject <= CONTROL_PERIOD + coils.controller_timeout + 0.015
-    assert t_zero - t_inject <= CONTROL_PERIOD + coils.controller_timeout + 0.03
+    # A port error faults at once; silence after `failures` failed transactions in a row.
+    expected_errors = failures if fault == "silence" else 1
+    coils = make_driver(emulator, max_consecutive_failures=failures)
+    coils.connect()
+    try:
+        coils.arm(LIMITS)
+        t_inject = math.nan
+        errors: list[RoboClawError] = []
+        for k in range(50):  # a 20 ms control loop that goes on until the driver faults
+            if k == 5:
+                t_inject = time.monotonic()
+                emulator.go_silent() if fault == "silence" else emulator.disconnect()
+            try:
+                coils.set_duty(0.3, -0.3)
+            except RoboClawError as exc:
+                errors.append(exc)
+                if coils.state is CoilState.FAULT:
+                    break
+            time.sleep(CONTROL_PERIOD)
+        assert len(errors) == expected_errors
+        assert all(isinstance(error, expected_error) for error in errors)
+        assert coils.state is CoilState.FAULT
+        assert coils.link.stats.retries >= 2  # it retried before giving up
+        assert "NOT acknowledged" in (coils.fault_reason or "")
+        t_zero = wait_until(lambda: emulator.duty_raw == (0, 0), 1.0, "controller stop")
+        # The driver could not reach the controller, so the controller's own serial timeout
+        # stopped the coils -- within one control period plus that timeout of the fault,
+        # however long the driver went on retrying.
+        t_stop = emulator.timeout_stops[-1]
+        assert t_stop - emulator.last_valid_time >= coils.controller_timeout
+        assert t_stop - t_inject <= CONTROL_PERIOD + coils.controller_timeout + 0.015
+        if expected_errors == 1:  # the loop ended at the first failure: t_zero is prompt
+            assert t_zero - t_inject <= CONTROL_PERIOD + coils.controller_timeout + 0.03
+    finally:
+        coils.close()
 
 
 # ----------------------------------------------------------------------------- heartbeat
@@ -369,3 +452,68 @@ def test_arm_refuses_on_controller_error_status(
     coils.reset_fault()
     coils.arm(LIMITS)
     assert coils.state is CoilState.ARMED
+
+
+# ----------------------------------------------------------------------------- status, health
+
+
+def test_read_status_reports_without_acting(emulator: RoboClawEmulator, coils: CoilDriver) -> None:
+    assert coils.read_status() == 0  # allowed in IDLE
+    coils.arm(LIMITS)
+    coils.set_duty(0.2, 0.2)
+    emulator.set_status_bits(StatusFlag.TEMPERATURE_WARNING)
+    word = coils.read_status()
+    assert word == StatusFlag.TEMPERATURE_WARNING and not word & STATUS_STOP_MASK
+    emulator.set_status_bits(StatusFlag.E_STOP)
+    word = coils.read_status()
+    assert decode_status(word) == ["E_STOP", "TEMPERATURE_WARNING"]
+    assert decode_status(word, STATUS_STOP_MASK) == ["E_STOP"]
+    assert coils.state is CoilState.RUNNING  # the caller decides what a stop bit means
+    coils.safe()
+    emulator.clear_status_bits(StatusFlag.E_STOP | StatusFlag.TEMPERATURE_WARNING)
+    assert coils.read_status() == 0
+
+
+def test_read_status_state_guard(emulator: RoboClawEmulator) -> None:
+    with pytest.raises(CoilStateError, match="read_status"):
+        make_driver(emulator).read_status()
+
+
+def test_read_status_failures_count_like_other_commands(
+    emulator: RoboClawEmulator, coils: CoilDriver
+) -> None:
+    coils.arm(LIMITS)
+    coils.set_duty(0.2, 0.2)
+    emulator.corrupt_replies(3)
+    with pytest.raises(RoboClawCRCError):
+        coils.read_status()
+    assert coils.state is CoilState.RUNNING
+    assert coils.link.stats.consecutive_failures == 1
+    assert coils.read_status() == 0
+    assert coils.link.stats.consecutive_failures == 0
+
+
+def test_link_health(emulator: RoboClawEmulator, coils: CoilDriver) -> None:
+    emulator.drop_replies(1)
+    coils.arm(LIMITS)
+    health = coils.link_health()
+    assert health["retries"] == 1 and health["timeouts"] == 1
+    assert health["failed_transactions"] == 0 and health["consecutive_failures"] == 0
+    assert health["state"] == "armed" and health["fault_reason"] is None
+    assert health["max_consecutive_failures"] == 3
+    assert health["driver_link_errors"] == 0 and health["driver_faults"] == 0
+    assert set(coils.link.stats.as_dict()) <= set(health)
+
+
+def test_events_reach_the_caller(emulator: RoboClawEmulator) -> None:
+    events: list[tuple[str, dict]] = []
+    driver = make_driver(emulator, on_event=lambda kind, **data: events.append((kind, data)))
+    driver.connect()
+    try:
+        driver.arm(LIMITS)
+        emulator.drop_replies(1)
+        driver.set_duty(0.1, 0.1)
+        assert [kind for kind, _ in events] == ["reply_timeout", "retry"]
+        assert events[1][1]["command"] == "DUTY_M1M2" and events[1][1]["attempt"] == 2
+    finally:
+        driver.close()

@@ -211,11 +211,29 @@ def test_dropped_replies_beyond_retries_time_out(
     assert emulator.duty_raw == (2, 0)
 
 
-def test_corrupted_ack_is_a_protocol_error(emulator: RoboClawEmulator, link: RoboClaw) -> None:
+def test_corrupted_ack_is_retried_and_counted(emulator: RoboClawEmulator, link: RoboClaw) -> None:
+    # A garbled acknowledgement is a line fault: the attempt fails and is retried.
     emulator.corrupt_replies(1)
-    with pytest.raises(RoboClawProtocolError, match="expected 0xFF, got 0x00"):
+    link.duty_m2(7)
+    assert emulator.duty_raw == (0, 7)
+    assert [r.command for r in emulator.received] == [33, 33]
+    assert link.stats.garbage_bytes == 1
+    assert link.stats.retries == 1 and link.stats.attempts == 2
+    assert link.stats.failed_transactions == 0 and link.stats.consecutive_failures == 0
+
+
+def test_corrupted_acks_beyond_retries_are_a_protocol_error(
+    emulator: RoboClawEmulator, link: RoboClaw
+) -> None:
+    emulator.corrupt_replies(3)
+    with pytest.raises(RoboClawProtocolError, match="expected 0xFF, got 0x00") as info:
         link.duty_m2(7)
-    assert link.stats.attempts == 1
+    assert any("3 attempt" in note for note in info.value.__notes__)
+    assert link.stats.attempts == 3 and link.stats.garbage_bytes == 3
+    assert link.stats.failed_transactions == 1 and link.stats.consecutive_failures == 1
+    link.duty_m2(8)  # the line is clean again: the next command goes through
+    assert emulator.duty_raw == (0, 8)
+    assert link.stats.consecutive_failures == 0 and link.stats.failed_transactions == 1
 
 
 def test_corrupted_read_reply_is_retried(emulator: RoboClawEmulator, link: RoboClaw) -> None:
@@ -277,3 +295,41 @@ def test_validation_errors_write_nothing(emulator: RoboClawEmulator, link: RoboC
     time.sleep(0.02)
     assert emulator.received == before
     assert link.stats.attempts == attempts
+
+
+# ----------------------------------------------------------------------------- resync, events
+
+
+def test_explicit_reply_timeout(emulator: RoboClawEmulator) -> None:
+    assert emulator.port is not None
+    with RoboClaw(emulator.port, baudrate=BAUD, reply_timeout=0.04, retries=1) as link:
+        assert link.read_firmware_version().startswith("USB Roboclaw")
+        emulator.go_silent()
+        t = time.monotonic()
+        with pytest.raises(RoboClawTimeout, match="within 0.0400 s"):
+            link.read_currents()
+        assert time.monotonic() - t >= 2 * 0.04
+        assert link.stats.timeouts == 2
+
+
+def test_callback_exceptions_are_swallowed(emulator: RoboClawEmulator, link: RoboClaw) -> None:
+    seen: list[str] = []
+
+    def callback(kind: str, **data: object) -> None:
+        seen.append(kind)
+        raise ValueError("bug in a logger")
+
+    link.on_event = callback
+    emulator.corrupt_replies(1)
+    assert link.read_main_battery_voltage() == pytest.approx(24.0)
+    assert seen == ["crc_error", "retry"]
+    assert link.stats.callback_errors == 2
+
+
+def test_crc_failure_drains_the_line(emulator: RoboClawEmulator, link: RoboClaw) -> None:
+    emulator.corrupt_replies(1)
+    assert link.read_status() == 0
+    # The whole corrupted reply was read (6 bytes) and failed its CRC; nothing was left to
+    # drain, nothing was discarded as stale before the retry.
+    assert link.stats.crc_errors == 1 and link.stats.discarded_bytes == 0
+    assert link.stats.retries == 1

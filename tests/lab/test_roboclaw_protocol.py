@@ -9,10 +9,15 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from magswim.lab._crc import append_crc, crc16_ccitt
+from magswim.lab.clock import VirtualClock
 from magswim.lab.roboclaw import (
+    EVENT_KINDS,
+    STATUS_ERROR_MASK,
+    STATUS_STOP_MASK,
     CoilDriver,
     CoilLimits,
     Command,
+    LinkStats,
     RoboClaw,
     RoboClawConnectionError,
     RoboClawProtocolError,
@@ -20,6 +25,7 @@ from magswim.lab.roboclaw import (
     StatusFlag,
     build_read_request,
     build_write_packet,
+    decode_status,
     packet_duty_m1,
     packet_duty_m1m2,
     packet_duty_m2,
@@ -123,6 +129,82 @@ def test_status_flag_decodes_32_bit_word() -> None:
     assert StatusFlag.M2_DRIVER_FAULT not in flags
 
 
+def test_decode_status_names_set_bits() -> None:
+    assert decode_status(0) == []
+    assert decode_status(0x0200_0041) == [
+        "E_STOP",
+        "M1_DRIVER_FAULT",
+        "POSITION_ERROR_LIMIT_WARNING",
+    ]
+    # A bit the manual's table does not define is named by its mask.
+    assert decode_status(0x4000_0002) == ["TEMPERATURE_ERROR", "0x40000000"]
+    assert decode_status(0x0008_1100, STATUS_STOP_MASK) == ["M1_CURRENT_ERROR"]
+    every = decode_status(0xFFFF_FFFF)
+    assert len(every) == 32 and every[0] == "E_STOP" and every[-1] == "0x80000000"
+
+
+@pytest.mark.parametrize("word", [-1, 2**32])
+def test_decode_status_validates(word: int) -> None:
+    with pytest.raises(ValueError, match=r"word=.*0\.\.4294967295"):
+        decode_status(word)
+
+
+def test_status_stop_mask_follows_the_manual() -> None:
+    # RoboClaw user manual, command 90 (firmware 4.2+): the error bits that stop the motors,
+    # except the closed-loop speed/position errors; no warning bit.
+    stop = [
+        ("E_STOP", 0x0000_0001),
+        ("TEMPERATURE_ERROR", 0x0000_0002),
+        ("TEMPERATURE2_ERROR", 0x0000_0004),
+        ("MAIN_VOLTAGE_HIGH_ERROR", 0x0000_0008),
+        ("LOGIC_VOLTAGE_HIGH_ERROR", 0x0000_0010),
+        ("LOGIC_VOLTAGE_LOW_ERROR", 0x0000_0020),
+        ("M1_DRIVER_FAULT", 0x0000_0040),
+        ("M2_DRIVER_FAULT", 0x0000_0080),
+        ("M1_CURRENT_ERROR", 0x0000_1000),
+        ("M2_CURRENT_ERROR", 0x0000_2000),
+    ]
+    for name, bit in stop:
+        assert StatusFlag[name] == bit
+    assert STATUS_STOP_MASK == sum(bit for _, bit in stop) == 0x0000_30FF
+    assert STATUS_STOP_MASK & ~STATUS_ERROR_MASK == 0
+    for warning in (
+        StatusFlag.M1_OVERCURRENT_WARNING,
+        StatusFlag.MAIN_VOLTAGE_LOW_WARNING,
+        StatusFlag.TEMPERATURE_WARNING,
+        StatusFlag.M1_SPEED_ERROR,
+        StatusFlag.M2_POSITION_ERROR,
+    ):
+        assert not STATUS_STOP_MASK & warning
+
+
+def test_link_stats_as_dict() -> None:
+    stats = LinkStats(late_replies=2, garbage_bytes=1)
+    d = stats.as_dict()
+    assert d["late_replies"] == 2 and d["garbage_bytes"] == 1 and d["transactions"] == 0
+    assert set(d) >= {
+        "discarded_bytes",
+        "late_replies",
+        "garbage_bytes",
+        "failed_transactions",
+        "consecutive_failures",
+        "callback_errors",
+    }
+    assert all(isinstance(v, int) for v in d.values())
+
+
+def test_event_kinds_listed() -> None:
+    assert set(EVENT_KINDS) >= {
+        "retry",
+        "crc_error",
+        "reply_timeout",
+        "discarded_bytes",
+        "late_reply",
+        "garbage",
+        "transaction_failed",
+    }
+
+
 # ----------------------------------------------------------------------------- validation
 
 
@@ -177,6 +259,71 @@ def test_link_parameters_validated(kwargs: dict, name: str) -> None:
         RoboClaw("loop://", **kwargs)
 
 
+@pytest.mark.parametrize("value", [0.0, 0.0005, -0.02, 10.5, math.nan, math.inf])
+@pytest.mark.parametrize("cls", [RoboClaw, CoilDriver])
+def test_reply_timeout_validated(cls: type, value: float) -> None:
+    with pytest.raises(
+        ValueError,
+        match=r"reply_timeout=.* s is out of range; allowed range is "
+        r"0\.001\.\.10\.0 s",
+    ) as info:
+        cls("loop://", reply_timeout=value)
+    assert repr(float(value)) in str(info.value)
+
+
+@pytest.mark.parametrize("cls", [RoboClaw, CoilDriver])
+def test_reply_timeout_type_checked(cls: type) -> None:
+    with pytest.raises(TypeError, match="reply_timeout"):
+        cls("loop://", reply_timeout="0.02")
+
+
+def test_explicit_reply_timeout_is_used_for_every_reply() -> None:
+    link = RoboClaw("loop://", baudrate=9600, timeout_margin=0.5, reply_timeout=0.015)
+    assert link.fixed_reply_timeout == 0.015
+    assert link.reply_timeout(1) == link.reply_timeout(50) == 0.015
+    assert RoboClaw("loop://").fixed_reply_timeout is None
+
+
+@pytest.mark.parametrize("value", [0, -1, 101, 1000])
+def test_max_consecutive_failures_range(value: int) -> None:
+    with pytest.raises(
+        ValueError,
+        match=rf"max_consecutive_failures={value} is out of range; allowed range is 1\.\.100",
+    ):
+        CoilDriver("loop://", max_consecutive_failures=value)
+
+
+@pytest.mark.parametrize("value", [2.0, True, "3", None])
+def test_max_consecutive_failures_type(value: object) -> None:
+    with pytest.raises(TypeError, match="max_consecutive_failures"):
+        CoilDriver("loop://", max_consecutive_failures=value)  # type: ignore[arg-type]
+
+
+def test_driver_options_accepted() -> None:
+    clock = VirtualClock()
+    driver = CoilDriver("loop://", max_consecutive_failures=1, reply_timeout=0.01, clock=clock)
+    assert driver.max_consecutive_failures == 1 and driver.clock is clock
+    assert driver.link.fixed_reply_timeout == 0.01
+    assert CoilDriver("loop://").max_consecutive_failures == 3
+    with pytest.raises(TypeError, match="clock"):
+        CoilDriver("loop://", clock=object())  # type: ignore[arg-type]
+
+
+def test_on_event_must_be_callable() -> None:
+    with pytest.raises(TypeError, match="on_event"):
+        RoboClaw("loop://", on_event=42)  # type: ignore[arg-type]
+    link = RoboClaw("loop://")
+    assert link.on_event is None
+    link.on_event = print
+    assert link.on_event is print
+    with pytest.raises(TypeError, match="on_event"):
+        link.on_event = "print"  # type: ignore[assignment]
+    link.on_event = None
+    driver = CoilDriver("loop://")
+    driver.on_event = print
+    assert driver.link.on_event is print
+
+
 def test_reply_timeout_scales_with_baud() -> None:
     slow = RoboClaw("loop://", baudrate=9600, timeout_margin=0.01)
     fast = RoboClaw("loop://", baudrate=115200, timeout_margin=0.01)
@@ -220,10 +367,16 @@ def test_controller_timeout_range(timeout: float) -> None:
 
 def test_loopback_echo_is_a_bad_acknowledgement() -> None:
     # On loop:// the first byte read back is our own address byte, 0x80 -- not 0xFF.
-    with RoboClaw("loop://", timeout_margin=0.005) as link:
+    with RoboClaw("loop://", timeout_margin=0.005, retries=2) as link:
         with pytest.raises(RoboClawProtocolError, match="expected 0xFF, got 0x80"):
             link.duty_m1(0)
-        assert link.stats.attempts == 1  # a bad acknowledgement is not retried
+        # A bad acknowledgement is garbage: counted and retried, then the command fails.
+        assert link.stats.attempts == 3 and link.stats.retries == 2
+        assert link.stats.garbage_bytes == 3
+        # Before attempts 2 and 3 the rest of the previous 6-byte echo was discarded.
+        assert link.stats.discarded_bytes == 2 * 5
+        assert link.stats.late_replies == 0
+        assert link.stats.failed_transactions == 1
 
 
 def test_loopback_read_times_out_after_retries() -> None:
