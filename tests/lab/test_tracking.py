@@ -30,6 +30,7 @@ from magswim.lab.tracking import (
     PixelCalibration,
     Pose,
     Tracker,
+    _hist_stats,
     annotate,
     benchmark_tracking,
     demo_trajectory,
@@ -84,7 +85,12 @@ def test_tracks_rendered_trajectory_within_budget(scene) -> None:
 def test_full_frame_mode_and_thresholds_agree(scene) -> None:
     poses, lengths, width, frames, truth = scene
     cal = PixelCalibration(SCALE, truth.origin_px)
-    for kw in (dict(use_roi=False), dict(threshold="adaptive"), dict(threshold=60.0)):
+    for kw in (
+        dict(use_roi=False),
+        dict(threshold="adaptive"),
+        dict(threshold=60.0),
+        dict(smooth_px=0.0),
+    ):
         tracker = Tracker(lengths, width, cal, initial_pose=poses[0], **kw)
         est = track_frames(frames[:40], tracker)
         assert not any(p.lost for p in est), kw
@@ -264,6 +270,103 @@ def test_rendered_camera_with_live_pose_source(tmp_path: Path) -> None:
     assert (tmp_path / "a.avi").stat().st_size > 0
 
 
+# --- robustness to sensor noise and optical blur ---------------------------------------------
+# Requirement (lab camera, 8-bit frames): at least 95 % of the frames kept with a head error
+# below 0.1 mm (1 px at 10 px/mm, a tenth of the 6 px link width) for noise sigma up to
+# 15 grey levels and blur up to 2.5 px, and monotone in noise: the kept fraction never rises
+# and the head error never falls as the noise grows.  The noise levels of one blur share
+# their random numbers (RenderedCamera draws frame i's noise from the same seeded stream and
+# scales it by sigma), so the cells differ only in the noise amplitude.  "Never falls" allows
+# NOISE_TIE_M = 0.01 mm (0.1 px, a tenth of the budget): at sigma 0 the error is the
+# rendering / pixel-discretisation bias (up to 0.010 mm), which weak noise dithers and can
+# lower (by up to 4 um, measured over 6 seeds); the defect this guards against (all frames
+# dropped at sigma 10 but kept at 6) is a step of 100 % in the kept fraction, which is
+# compared exactly.  Measured with the fix (kept fraction / max head error [mm]), 24 frames
+# per cell:
+#
+#   blur [px] \ sigma    0            3            6            10           15
+#   0.0                1.00/0.005   1.00/0.004   1.00/0.005   1.00/0.007   1.00/0.008
+#   1.0                1.00/0.007   1.00/0.007   1.00/0.009   1.00/0.011   1.00/0.014
+#   2.0                1.00/0.007   1.00/0.009   1.00/0.012   1.00/0.012   1.00/0.022
+#   2.5                1.00/0.010   1.00/0.012   1.00/0.010   1.00/0.017   1.00/0.018
+#
+# Before the fix the sigma = 10 and 15 cells at blur 2 and 2.5 px kept no frame ("blob area
+# far off expected", about twice the expected 628 px^2: noise pixels joined the blob).
+NOISE_SIGMAS = (0.0, 3.0, 6.0, 10.0, 15.0)  # grey levels
+BLURS = (0.0, 1.0, 2.0, 2.5)  # px
+KEPT_MIN = 0.95
+HEAD_MAX_M = 0.1e-3
+NOISE_TIE_M = 0.01e-3
+
+
+def _swim_poses(n: int) -> np.ndarray:
+    """A swimmer turning once around while beating: all headings, relative angles +-1.2 rad.
+
+    Two 5 mm links; the head circles 3 mm around (-2, 1) mm.  Consecutive frames differ by
+    0.26 rad of heading and up to 0.9 rad of relative angle, so both the region-of-interest
+    path and the full-frame re-acquisition are exercised.
+    """
+    s = np.arange(n) / n
+    psi = 0.4 + 2 * np.pi * s  # heading [rad]
+    rel = 1.2 * np.sin(2 * np.pi * 3 * s + 0.5)  # theta_2 - theta_1 [rad]
+    th1 = psi - 0.5 * rel
+    x = -2e-3 + 3e-3 * np.cos(psi)
+    y = 1e-3 + 3e-3 * np.sin(psi)
+    return np.column_stack([x, y, th1, th1 + rel])
+
+
+def _noise_blur_grid(n_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """Kept fraction and max head error [m] per (blur, noise) cell, against render truth."""
+    lengths, width = np.array([5e-3, 5e-3]), 0.6e-3
+    poses = _swim_poses(n_frames)
+    origin = (320.0, 240.0)  # as the runner's SimulatedRig
+    kept = np.zeros((len(BLURS), len(NOISE_SIGMAS)))
+    head = np.zeros_like(kept)
+    for i, blur in enumerate(BLURS):
+        for j, sigma in enumerate(NOISE_SIGMAS):
+            cam = RenderedCamera(
+                poses, lengths, width, SCALE, size=(640, 480), origin_px=origin,
+                blur=blur, noise_sigma=sigma, seed=21,
+            )  # fmt: skip
+            tracker = Tracker(
+                lengths, width, PixelCalibration(SCALE, origin), head_hint=poses[0, :2]
+            )
+            est = [tracker.update(f, t) for f, t in iter_frames(cam)]
+            truth = np.array([tr.joints_m[0, 0] for tr in cam.truth])  # rendered head [m]
+            good = np.array([not p.lost for p in est])
+            kept[i, j] = good.mean()
+            xy = np.array([[p.x, p.y] for p in est])[good]
+            head[i, j] = np.linalg.norm(xy - truth[good], axis=1).max() if good.any() else np.inf
+    return kept, head
+
+
+def test_noise_and_blur_grid_meets_requirement_and_is_monotone_in_noise() -> None:
+    kept, head = _noise_blur_grid(24)
+    table = "\n".join(
+        f"blur {b}: " + "  ".join(f"{k:.2f}/{1e3 * e:.3f}mm" for k, e in zip(kr, er, strict=True))
+        for b, kr, er in zip(BLURS, kept, head, strict=True)
+    )
+    assert np.all(kept >= KEPT_MIN), table
+    assert np.all(head < HEAD_MAX_M), table
+    for i in range(len(BLURS)):
+        for j in range(len(NOISE_SIGMAS) - 1):
+            for k in range(j + 1, len(NOISE_SIGMAS)):
+                assert kept[i, k] <= kept[i, j], table
+                assert head[i, j] <= head[i, k] + NOISE_TIE_M, table
+
+
+def test_noise_estimate_sees_through_the_saturated_darkness_image() -> None:
+    """Root cause of the noise defect: the noise was measured on ``max(bg - gray, 0)``."""
+    rng = np.random.default_rng(0)
+    for sigma in (2.0, 10.0, 15.0):
+        diff = np.round(1.5 + sigma * rng.standard_normal(200_000)).astype(int)  # bg - gray
+        dark = np.bincount(np.clip(diff, 0, 255), minlength=256)
+        light = np.bincount(np.clip(-diff, 0, 255), minlength=256)
+        med, est, _ = _hist_stats(dark, light)
+        assert abs(med - 1.5) <= 1.0
+        assert est == pytest.approx(sigma, rel=0.1, abs=0.75)
+
+
 def test_pixel_calibration() -> None:
     cal = PixelCalibration.from_points((10.0, 20.0), (40.0, 60.0), 5e-3, origin_px=(0.0, 0.0))
     assert cal.px_per_m == pytest.approx(1e4)
@@ -282,6 +385,10 @@ def test_tracker_validation() -> None:
         Tracker([1e-3], 1e-3, cal, threshold="magic")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="initial_pose"):
         Tracker([1e-3, 1e-3], 1e-3, cal, initial_pose=[0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="smooth_px"):
+        Tracker([1e-3], 1e-3, cal, smooth_px=-1.0)
+    with pytest.raises(ValueError, match="noise_floor_sigmas"):
+        Tracker([1e-3], 1e-3, cal, noise_floor_sigmas=float("nan"))
 
 
 def test_benchmark_path_runs() -> None:

@@ -2,19 +2,26 @@
 
 Pipeline per frame (:meth:`Tracker.update`):
 
-1. Grayscale; flat-field by a background estimate (area-downsample by 8,
-   grey dilation that erases thin dark objects, bilinear upsample), giving a
-   "darkness" image ``d = background - gray`` that is insensitive to smooth,
-   uneven lighting.  A static background image (:func:`static_background`)
-   may be given instead.
+1. Grayscale; denoise with a Gaussian of ``smooth_px`` (a quarter of the link
+   width by default: sensor noise drops ~5x, a 6 px wide link barely widens);
+   flat-field by a background estimate (area-downsample by 8, grey dilation
+   that erases thin dark objects, bilinear upsample), giving a "darkness"
+   image ``d = background - gray`` that is insensitive to smooth, uneven
+   lighting.  A static background image (:func:`static_background`) may be
+   given instead.
 2. Threshold ``d`` (Otsu by default, or adaptive mean, or a fixed level),
-   never below a noise floor (median + 5 MAD) estimated from the frame.
-3. Blobs = external contours of the mask.  Candidates have an area within
-   ``area_range`` of the expected area; the pick minimises the area and
-   elongation mismatch plus the distance to the predicted (or last known)
-   position in body lengths.
+   never below a noise floor (median + ``noise_floor_sigmas`` x the noise of
+   ``d``).  The noise is the MAD of the *signed* difference; ``d`` itself is
+   saturated at 0, which hides half of the noise distribution.
+3. Blobs = external contours of the mask.  Candidates have a half-contrast
+   area (pixels at least half as dark as the blob's 90th percentile: the
+   area inside the half-maximum line, nearly blur-invariant, see
+   :class:`_Blob`) within ``area_range`` of the expected area; the pick
+   minimises the area and elongation mismatch plus the distance to the
+   predicted (or last known) position in body lengths.
 4. A chain model with the known link lengths is fitted to the blob's pixels
-   by Gauss-Newton: the cost is the darkness-weighted squared distance of every
+   by Gauss-Newton: the cost is the darkness-weighted (darkness of the
+   unsmoothed frame) squared distance of every
    pixel to the chain's centre polyline (the swimmer is the set of points within
    ``width / 2`` of that polyline).  This is a per-link line fit with shared
    joints and works for any N; pixels are re-assigned to the nearest link at
@@ -31,8 +38,10 @@ Pipeline per frame (:meth:`Tracker.update`):
    ``max_joint_angle`` or when the confidence is below ``min_confidence``.
 
 When the previous frame was tracked, only a region of interest around the
-predicted pose is processed (about 1.3 ms CPU per 640x480 frame; full-frame
-acquisition about 2 ms); :func:`benchmark_tracking` measures it.
+predicted pose is processed (about 1.5 ms CPU per 640x480 frame; full-frame
+acquisition about 3 ms); :func:`benchmark_tracking` measures it.  On the
+renderer's frames (6 px wide links, 10 px/mm) the head stays within 0.03 mm
+up to noise sigma 15 grey levels and blur 2.5 px (tests/lab/test_tracking.py).
 """
 
 from __future__ import annotations
@@ -67,6 +76,7 @@ __all__ = [
 ]
 
 _BG_FACTOR = 8  # background-estimate downsampling factor [px]
+_MAX_MASK_AREA = 10.0  # blobs above this x expected area are not examined further
 _TWO_PI = 2.0 * math.pi
 
 
@@ -172,7 +182,8 @@ class Pose:
     timestamp : float or None
         Frame time [s] as given to :meth:`Tracker.update`.
     area_px : float
-        Area of the selected blob [px^2] (0 when none).
+        Half-contrast area of the selected blob [px^2] (0 when none): its pixels
+        at least half as dark as its 90th-percentile darkness.
     rms_px : float
         RMS distance of blob pixels to the fitted centre line [px].
     """
@@ -411,23 +422,60 @@ def _init_from_blob(
     return np.concatenate([start, phis])
 
 
-def _hist_stats(hist: NDArray[np.integer]) -> tuple[float, float, float]:
-    """Median, median absolute deviation and Otsu level of a 256-bin uint8 histogram."""
-    h = hist.astype(float)
-    total = h.sum()
-    levels = np.arange(256, dtype=float)
-    cdf = np.cumsum(h)
-    med = float(np.searchsorted(cdf, 0.5 * total))
+def _hist_stats(
+    dark: NDArray[np.generic], light: NDArray[np.generic]
+) -> tuple[float, float, float]:
+    """Robust level, noise and Otsu level of the signed difference ``background - gray``.
+
+    ``cv2.subtract`` saturates at 0, so the darkness image alone holds every pixel
+    lighter than the background estimate in its bin 0; a median absolute deviation
+    taken on it sees a half-clipped distribution and underestimates the noise (by
+    about 5x at 10 grey levels of noise).  Here the signed histogram is rebuilt from
+    the darkness and the lightness histograms.
+
+    Parameters
+    ----------
+    dark : ndarray of int or float, shape (256,)
+        Histogram of ``max(background - gray, 0)`` [counts per grey level].
+    light : ndarray of int or float, shape (256,)
+        Histogram of ``max(gray - background, 0)`` over the same pixels.
+
+    Returns
+    -------
+    median : float
+        Median of the signed difference [grey levels].
+    sigma : float
+        Noise standard deviation, ``1.4826 x`` the median absolute deviation
+        [grey levels].
+    otsu : float
+        Otsu level of the darkness histogram [grey levels]; pixels with a larger
+        darkness are foreground.
+    """
+    centre = float(dark[0]) - float(light[1:].sum())  # pixels exactly at the background
+    signed = np.concatenate([light[:0:-1], [max(centre, 0.0)], dark[1:]]).astype(float)
+    levels = np.arange(-255, 256, dtype=float)
+    total = signed.sum()
+    cdf = np.cumsum(signed)
+    med = float(levels[min(int(np.searchsorted(cdf, 0.5 * total)), levels.size - 1)])
     dev = np.abs(levels - med)
     order = np.argsort(dev, kind="stable")
-    mad = float(dev[order][np.searchsorted(np.cumsum(h[order]), 0.5 * total)])
+    k = min(int(np.searchsorted(np.cumsum(signed[order]), 0.5 * total)), levels.size - 1)
+    sigma = 1.4826 * float(dev[order][k])
     # Otsu: maximise the between-class variance; pixels > t are foreground
-    w0 = cdf / total
-    mu = np.cumsum(h * levels) / total
+    h = dark.astype(float)
+    tot = h.sum()
+    w0 = np.cumsum(h) / tot
+    mu = np.cumsum(h * np.arange(256, dtype=float)) / tot
     with np.errstate(divide="ignore", invalid="ignore"):
         sb = (mu[-1] * w0 - mu) ** 2 / (w0 * (1.0 - w0))
     sb[~np.isfinite(sb)] = -1.0
-    return med, mad, float(np.argmax(sb))
+    return med, sigma, float(np.argmax(sb))
+
+
+def _hist256(a: NDArray[np.uint8]) -> NDArray[np.float64]:
+    """Histogram of a uint8 array, shape (256,) [counts per grey level]."""
+    a = np.ascontiguousarray(a)
+    return cv2.calcHist([a], [0], None, [256], [0, 256]).ravel().astype(float)
 
 
 def _shape_stats(contour: NDArray) -> tuple[NDArray[np.float64], float]:
@@ -470,6 +518,53 @@ def _background(gray: NDArray[np.uint8], width_px: float) -> NDArray[np.uint8]:
     return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
+@dataclass(frozen=True, eq=False)
+class _Blob:
+    """Pixels of one connected dark region and its half-contrast area.
+
+    The area used for the plausibility check is the number of the region's pixels
+    at least half as dark as its 90th-percentile darkness (the area inside the
+    half-maximum iso-line).  For a swimmer of width ``w`` behind a Gaussian blur
+    of ``sigma_eff`` (optics plus the tracker's own smoothing) the half-maximum
+    width exceeds ``w`` by 3 % at ``sigma_eff = w / 4``, 7 % at ``0.3 w`` and 35 %
+    at ``0.48 w`` (2.9 px for 6 px), whereas the area above the Otsu level, about
+    a third of the peak, grows by ``~ perimeter x sigma_eff`` (measured on
+    rendered 6 px links, blur 0 -> 2.5 px: Otsu area 1.2 -> 1.6 x expected,
+    half-contrast area 1.05 -> 1.4 x).  Faint noise pixels attached to the region
+    do not count either.
+
+    Attributes
+    ----------
+    rect : tuple of int
+        Bounding box ``(x, y, w, h)`` [px] in the region of interest.
+    xs, ys : ndarray of int, shape (M,)
+        Mask pixels inside the contour, relative to ``rect``'s corner [px].
+    contrast : float
+        90th percentile of their darkness (at least 1) [grey levels].
+    half_area : float
+        Number of them at least ``contrast / 2`` dark [px^2].
+    """
+
+    rect: tuple[int, int, int, int]
+    xs: NDArray[np.intp]
+    ys: NDArray[np.intp]
+    contrast: float
+    half_area: float
+
+    @classmethod
+    def of(cls, contour: NDArray, mask: NDArray[np.uint8], d: NDArray[np.uint8]) -> _Blob:
+        """Collect the mask pixels inside ``contour`` and their darkness in ``d``."""
+        x, y, bw, bh = cv2.boundingRect(contour)
+        sl = (slice(y, y + bh), slice(x, x + bw))
+        local = np.zeros((bh, bw), np.uint8)
+        cv2.drawContours(local, [contour], 0, 1, thickness=-1, offset=(-x, -y))
+        ys, xs = np.nonzero(local & mask[sl])
+        dvals = d[sl][ys, xs].astype(float)
+        contrast = max(float(np.percentile(dvals, 90)), 1.0) if dvals.size else 1.0
+        half = float(np.count_nonzero(dvals >= 0.5 * contrast))
+        return cls((x, y, bw, bh), xs, ys, contrast, half)
+
+
 # ----------------------------------------------------------------------------------------------
 # tracker
 # ----------------------------------------------------------------------------------------------
@@ -508,7 +603,10 @@ class Tracker:
     min_confidence : float, default 0.5
         Results below this confidence are reported lost.
     area_range : tuple of float, default (0.5, 2.0)
-        Accepted blob area as a fraction of the expected area.
+        Accepted half-contrast blob area (see ``Pose.area_px``) as a fraction of
+        the expected area ``sum(L) w + pi w^2 / 4``.  Measured ratio on rendered
+        6 px wide links: 1.05-1.1 sharp, 1.1 at 1 px blur, 1.25 at 2 px, 1.4 at
+        2.5 px.
     min_contrast : float, default 20.0
         Minimum darkness [grey levels] of the swimmer relative to the background.
     search_margin_px : float, optional
@@ -528,7 +626,14 @@ class Tracker:
         Static background image (see :func:`static_background`), used instead of
         the per-frame estimate; it also removes static dark distractors (dust,
         marks on the dish) that the swimmer might touch.  Frames must then be
-        (H, W).
+        (H, W).  It is smoothed like the frames.
+    smooth_px : float, optional
+        Standard deviation [px] of the Gaussian that denoises frames before the
+        segmentation (not the fit, which weights pixels by the raw darkness);
+        default ``width_px / 4`` clipped to [0.5, 3] px; 0 disables it.
+    noise_floor_sigmas : float, default 5.0
+        The threshold never goes below the background level plus this many
+        noise standard deviations of the (smoothed) darkness image.
 
     Notes
     -----
@@ -555,6 +660,8 @@ class Tracker:
         max_iterations: int = 20,
         max_joint_angle: float = 2.5,
         background: NDArray[np.uint8] | None = None,
+        smooth_px: float | None = None,
+        noise_floor_sigmas: float = 5.0,
     ) -> None:
         self.lengths = np.asarray(lengths, dtype=float)
         if self.lengths.ndim != 1 or self.lengths.size < 1 or np.any(self.lengths <= 0):
@@ -584,6 +691,20 @@ class Tracker:
         s = calibration.px_per_m
         self.lengths_px = self.lengths * s
         self.width_px = self.width * s
+        self.smooth_px = (
+            min(max(0.25 * self.width_px, 0.5), 3.0) if smooth_px is None else float(smooth_px)
+        )
+        if not (math.isfinite(self.smooth_px) and self.smooth_px >= 0):
+            raise ValueError(f"smooth_px = {smooth_px!r} must be finite and >= 0 [px]")
+        self.noise_floor_sigmas = float(noise_floor_sigmas)
+        if not (math.isfinite(self.noise_floor_sigmas) and self.noise_floor_sigmas >= 0):
+            raise ValueError(f"noise_floor_sigmas = {noise_floor_sigmas!r} must be finite and >= 0")
+        # the static background gets the same smoothing as the frames (else the sharp
+        # edges of static dark marks leave rings of darkness in the difference)
+        self._background_s = self.background
+        if self.background is not None and self.smooth_px > 0:
+            k = 2 * math.ceil(2.0 * self.smooth_px) + 1
+            self._background_s = cv2.GaussianBlur(self.background, (k, k), self.smooth_px)
         self.search_margin_px = (
             3.0 * self.width_px + 12.0 if search_margin_px is None else float(search_margin_px)
         )
@@ -675,22 +796,50 @@ class Tracker:
 
     def _segment(
         self, g: NDArray[np.uint8], roi: tuple[int, int, int, int]
-    ) -> tuple[NDArray[np.uint8], NDArray[np.uint8], str]:
-        """Darkness image and binary mask of a region; reason string if nothing can be found."""
-        if self.background is not None:
+    ) -> tuple[NDArray[np.uint8], NDArray[np.uint8], NDArray[np.uint8], str]:
+        """Denoised and raw darkness images and binary mask of a region.
+
+        Parameters
+        ----------
+        g : ndarray of uint8, shape (h, w)
+            Gray region (dark swimmer on light background).
+        roi : tuple of int
+            ``(u0, v0, u1, v1)`` [px] of the region in the frame.
+
+        Returns
+        -------
+        d : ndarray of uint8, shape (h, w)
+            Darkness ``background - smoothed gray``, saturated at 0 [grey levels]:
+            detection, threshold and areas.
+        d_raw : ndarray of uint8, shape (h, w)
+            Darkness ``background - gray`` of the unsmoothed region [grey levels]:
+            the fit weights (the smoothing would add its blur to the fitted geometry).
+        mask : ndarray of uint8, shape (h, w)
+            1 on the foreground.
+        reason : str
+            Why nothing can be found ('' otherwise).
+        """
+        g_raw = g
+        if self.smooth_px > 0:
+            k = 2 * math.ceil(2.0 * self.smooth_px) + 1  # kernel truncated at 2 sigma
+            g = cv2.GaussianBlur(g, (k, k), self.smooth_px)
+        if self._background_s is not None:
             u0, v0, u1, v1 = roi
-            bg = self.background[v0:v1, u0:u1]
+            bg = self._background_s[v0:v1, u0:u1]
         else:
             bg = _background(g, self.width_px)
         d = cv2.subtract(bg, g)
+        d_raw = cv2.subtract(bg, g_raw) if g_raw is not g else d
         step = 1 if d.size <= 65536 else 2  # subsample big regions for the statistics
-        hist = np.bincount(d[::step, ::step].ravel(), minlength=256)
-        med, mad, otsu = _hist_stats(hist)
+        sub = (slice(None, None, step), slice(None, None, step))
+        hist_d = _hist256(d[sub])
+        hist_l = _hist256(cv2.subtract(g[sub], bg[sub]))
+        med, sigma, otsu = _hist_stats(hist_d, hist_l)
         dmax = float(d.max())
         if dmax - med < self.min_contrast:
             why = f"no blob: darkest pixel {dmax - med:.1f} < min_contrast {self.min_contrast}"
-            return d, np.zeros_like(d), why
-        floor = med + max(5.0 * 1.4826 * mad, 0.5 * self.min_contrast)
+            return d, d_raw, np.zeros_like(d), why
+        floor = med + max(self.noise_floor_sigmas * sigma, 0.5 * self.min_contrast)
         if self.threshold == "adaptive":
             block = 2 * int(2.0 * self.width_px + 8) + 1
             mask = cv2.adaptiveThreshold(
@@ -699,7 +848,7 @@ class Tracker:
         else:
             t = otsu if self.threshold == "otsu" else float(self.threshold)  # type: ignore[arg-type]
             _, mask = cv2.threshold(d, max(t, floor), 1, cv2.THRESH_BINARY)
-        return d, mask, ""
+        return d, d_raw, mask, ""
 
     def _process(
         self,
@@ -719,7 +868,7 @@ class Tracker:
         if u1 - u0 < 4 or v1 - v0 < 4:
             return fail("empty region")
         g = gray[v0:v1, u0:u1]
-        d, mask, why = self._segment(g, roi)
+        d, d_raw, mask, why = self._segment(g, roi)
         if why:
             return fail(why)
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -736,49 +885,49 @@ class Tracker:
             return u0 + x <= 0 or v0 + y <= 0 or u0 + x + bw >= w_full or v0 + y + bh >= h_full
 
         lo, hi = self.area_range
-        cand = np.flatnonzero((areas >= lo * a_exp) & (areas <= hi * a_exp))
+        # plausibility by the half-contrast area (see _Blob), evaluated for every blob
+        # large enough to be the swimmer and not so large that it cannot be
+        evaluated = np.flatnonzero((areas >= lo * a_exp) & (areas <= _MAX_MASK_AREA * a_exp))
+        blobs = {int(i): _Blob.of(contours[i], mask, d) for i in evaluated}
+        half = np.array([b.half_area for b in blobs.values()])
+        cand = np.array([i for i, b in blobs.items() if lo * a_exp <= b.half_area <= hi * a_exp])
         if cand.size == 0:
             big = np.flatnonzero(areas >= 0.1 * a_exp)
             if any(cut_by_frame(cv2.boundingRect(contours[i])) for i in big):
                 return fail("swimmer leaving the view: blob cut by the frame border", a_max)
+            a_off, kind = (float(half.max()), "half-contrast") if half.size else (a_max, "mask")
             return fail(
-                f"blob area far off expected: largest {a_max:.0f} px^2 vs {a_exp:.0f} px^2 "
-                f"expected (allowed x{lo}..x{hi})",
-                a_max,
+                f"blob area far off expected: largest {a_off:.0f} px^2 ({kind}) vs "
+                f"{a_exp:.0f} px^2 expected (allowed x{lo}..x{hi})",
+                a_off,
             )
         # score: mismatch of area and elongation (log ratios), plus the distance from the
         # predicted / last known position in body lengths
         shapes = [_shape_stats(contours[i]) for i in cand]
         el_exp = (self.lengths_px.sum() + self.width_px) / self.width_px
         el = np.array([e for _, e in shapes])
-        score = np.abs(np.log(areas[cand] / a_exp)) + np.abs(np.log(el / el_exp))
+        cand_area = np.array([blobs[int(i)].half_area for i in cand])
+        score = np.abs(np.log(cand_area / a_exp)) + np.abs(np.log(el / el_exp))
         ref = prior if prior is not None else self._state.ref_params_px
         if ref is not None:
             c_ref = _chain_px(ref, self.lengths_px).mean(axis=0) - (u0, v0)
             body = self.lengths_px.sum() + self.width_px
             score = score + np.array([np.hypot(*(c - c_ref)) for c, _ in shapes]) / body
-        best = int(cand[int(np.argmin(score))])
-        contour = contours[best]
-        x, y, bw, bh = cv2.boundingRect(contour)
-        if cut_by_frame((x, y, bw, bh)):
+        blob = blobs[int(cand[int(np.argmin(score))])]
+        x, y, bw, bh = blob.rect
+        if cut_by_frame(blob.rect):
             return Pose.lost_result(
                 n,
                 "swimmer leaving the view: blob cut by the frame border",
                 timestamp,
-                area_px=float(areas[best]),
+                area_px=blob.half_area,
             )
         if in_roi and (x <= 0 or y <= 0 or x + bw >= u1 - u0 or y + bh >= v1 - v0):
             return None  # blob cut by the ROI: redo on the full frame
-        sl = (slice(y, y + bh), slice(x, x + bw))
-        local = np.zeros((bh, bw), np.uint8)
-        cv2.drawContours(local, [contour], 0, 1, thickness=-1, offset=(-x, -y))
-        ys, xs = np.nonzero(local & mask[sl])
-        area = int(xs.size)
-        dvals = d[sl][ys, xs].astype(float)
-        contrast = max(float(np.percentile(dvals, 90)), 1.0)
-        w = np.minimum(dvals / contrast, 1.0)
-        q = np.stack([xs + (u0 + x), ys + (v0 + y)], axis=1).astype(float)
-        return self._fit_and_score(q, w, mask, (u0, v0), area, prior, timestamp)
+        raw = d_raw[y : y + bh, x : x + bw][blob.ys, blob.xs].astype(float)
+        w = np.minimum(raw / max(float(np.percentile(raw, 90)), 1.0), 1.0)
+        q = np.stack([blob.xs + (u0 + x), blob.ys + (v0 + y)], axis=1).astype(float)
+        return self._fit_and_score(q, w, mask, (u0, v0), blob.half_area, prior, timestamp)
 
     def _fit_and_score(
         self,
@@ -786,7 +935,7 @@ class Tracker:
         w: NDArray[np.float64],
         mask: NDArray[np.uint8],
         offset: tuple[int, int],
-        area: int,
+        area: float,
         prior: NDArray[np.float64] | None,
         timestamp: float | None,
     ) -> Pose:
