@@ -18,9 +18,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from magswim.lab.render import (
     RenderTruth,
+    Scene,
     joint_positions,
     random_distractors,
-    render_frames,
     world_to_pixel,
 )
 
@@ -208,6 +208,7 @@ class RenderedCamera:
                 int(distractors), size, joints, self.width * self.px_per_m, self._static_seed
             )
         self._i = 0
+        self._scene: Scene | None = None
         self.truth: list[RenderTruth] = []
 
     def read(self) -> tuple[NDArray[np.uint8] | None, float]:
@@ -234,23 +235,38 @@ class RenderedCamera:
         return self._clock() - self._t0
 
     def _render(self, pose: NDArray[np.float64]) -> tuple[NDArray[np.uint8], RenderTruth]:
-        # static scene from the fixed seed, noise from a per-frame stream
-        kw = dict(self._kwargs)
-        noise_sigma = float(kw.pop("noise_sigma", 3.0))  # type: ignore[arg-type]
-        frames, truth = render_frames(
-            pose[None, :],
-            self.lengths,
-            self.width,
-            self.px_per_m,
-            noise_sigma=0.0,
-            seed=self._static_seed,
-            **kw,  # type: ignore[arg-type]
-        )
-        frame = frames[0]
-        if noise_sigma > 0:
-            rng = np.random.default_rng([self._static_seed, self._i])
-            noisy = frame.astype(np.float32) + rng.standard_normal(frame.shape, np.float32) * (
-                np.float32(noise_sigma)
+        # the static scene is built once (from the fixed seed, as render_frames would build
+        # it); the per-frame noise comes from OpenCV's generator seeded per frame, which runs
+        # without holding the interpreter lock (a camera thread must not stall the control
+        # loop)
+        kw = self._kwargs
+        size = kw.get("size", (640, 480))
+        w, h = int(size[0]), int(size[1])
+        origin = kw.get("origin_px") or ((w - 1) / 2.0, (h - 1) / 2.0)
+        origin = (float(origin[0]), float(origin[1]))
+        poses = np.asarray(pose, dtype=float)[None, :]
+        joints_m = joint_positions(poses, self.lengths)
+        joints_px = world_to_pixel(joints_m, self.px_per_m, origin)
+        width_px = self.width * self.px_per_m
+        if self._scene is None:
+            blur = float(kw.get("blur", 1.0))  # type: ignore[arg-type]
+            self._scene = Scene.build(
+                (w, h), width_px, blur, float(kw.get("uneven_lighting", 0.0)),  # type: ignore
+                kw.get("distractors", 0), joints_px[0],
+                np.random.default_rng(self._static_seed),
+                float(kw.get("background", 210.0)), float(kw.get("foreground", 50.0)),  # type: ignore
+                int(kw.get("supersample", 4)),  # type: ignore[arg-type]
             )
-            frame = np.clip(noisy + 0.5, 0, 255).astype(np.uint8)
+        img, in_view = self._scene.clean(joints_px[0], bool(kw.get("color", False)))
+        noise_sigma = float(kw.get("noise_sigma", 3.0))  # type: ignore[arg-type]
+        if noise_sigma > 0:
+            seed = int(np.random.SeedSequence([self._static_seed, self._i]).generate_state(1)[0])
+            cv2.setRNGSeed(seed & 0x7FFF_FFFF)
+            noise = np.empty_like(img)
+            cv2.randn(noise, 0.0, noise_sigma)
+            img = cv2.add(img, noise)
+        frame = cv2.convertScaleAbs(cv2.max(img, 0.0))  # round and saturate to 0..255
+        truth = RenderTruth(poses=poses, joints_m=joints_m, joints_px=joints_px,
+                            in_view=np.array([in_view]), distractors_px=self._scene.discs,
+                            width_px=float(width_px), px_per_m=self.px_per_m, origin_px=origin)
         return frame, truth

@@ -232,6 +232,69 @@ def random_distractors(
     return np.asarray(out, dtype=float).reshape(-1, 3)
 
 
+_GAINS = np.array([0.93, 1.0, 1.06], np.float32)  # slightly bluish dish in BGR
+
+
+@dataclass
+class Scene:
+    """The static part of a rendered video (dish, lighting, distractors) and the drawing of one
+    frame of the swimmer over it; :func:`render_frames` and
+    :class:`~magswim.lab.camera.RenderedCamera` share it, the camera building it only once."""
+
+    static: NDArray[np.float32]
+    base: NDArray[np.float32]
+    scale: NDArray[np.float32]
+    discs: NDArray[np.float64]
+    width_px: float
+    blur: float
+    supersample: int
+
+    @classmethod
+    def build(cls, size, width_px, blur, uneven_lighting, distractors, joints_px, rng,
+              background=210.0, foreground=50.0, supersample=4) -> Scene:
+        w, h = int(size[0]), int(size[1])
+        illum = _lighting((w, h), float(uneven_lighting), rng)
+        if isinstance(distractors, (int, np.integer)):
+            pad = 0.5 * width_px + 3 * blur + 2
+            discs = random_distractors(int(distractors), (w, h), joints_px, width_px, rng, pad)
+        else:
+            discs = np.asarray(distractors, dtype=float)
+            if discs.ndim != 2 or discs.shape[1] != 3:
+                raise ValueError(
+                    f"distractors must be an int or an array of shape (K, 3), got {discs.shape}"
+                )
+        static = np.zeros((h, w), np.float32)
+        for u, v, r in discs:
+            patch = np.zeros((h, w), np.uint8)
+            cv2.circle(
+                patch,
+                (round(u * _ONE), round(v * _ONE)),
+                max(1, round(r * _ONE)),
+                255,
+                -1,
+                cv2.LINE_AA,
+                _SHIFT,
+            )
+            np.maximum(static, patch.astype(np.float32) / 255.0, out=static)
+        depth = float(background - foreground)
+        base = (illum * float(background)).astype(np.float32)
+        scale = (illum * depth).astype(np.float32)
+        return cls(static, base, scale, discs, float(width_px), float(blur), int(supersample))
+
+    def clean(self, joints_px: NDArray[np.float64],
+              color: bool = False) -> tuple[NDArray[np.float32], bool]:
+        """The noise-free image (float32 grey levels, (H, W) or (H, W, 3)) of the chain with
+        joints ``joints_px`` (N+1, 2) [px], and whether it is fully in view."""
+        mask = self.static.copy()
+        in_view = _draw_chain(mask, joints_px, self.width_px, self.supersample)
+        if self.blur > 0:
+            mask = cv2.GaussianBlur(mask, (0, 0), self.blur)
+        img = self.base - self.scale * mask
+        if color:
+            img = img[:, :, None] * _GAINS
+        return img, in_view
+
+
 def render_frames(
     poses: ArrayLike,
     lengths: ArrayLike,
@@ -310,52 +373,20 @@ def render_frames(
     joints_m = joint_positions(poses, lengths)  # (T, N+1, 2)
     joints_px = world_to_pixel(joints_m, px_per_m, origin_px)
     width_px = float(width * px_per_m)
-
-    illum = _lighting((w, h), float(uneven_lighting), rng)
-    if isinstance(distractors, (int, np.integer)):
-        pad = 0.5 * width_px + 3 * blur + 2
-        discs = random_distractors(int(distractors), (w, h), joints_px, width_px, rng, pad)
-    else:
-        discs = np.asarray(distractors, dtype=float)
-        if discs.ndim != 2 or discs.shape[1] != 3:
-            raise ValueError(
-                f"distractors must be an int or an array of shape (K, 3), got {discs.shape}"
-            )
-    static = np.zeros((h, w), np.float32)
-    for u, v, r in discs:
-        patch = np.zeros((h, w), np.uint8)
-        cv2.circle(
-            patch,
-            (round(u * _ONE), round(v * _ONE)),
-            max(1, round(r * _ONE)),
-            255,
-            -1,
-            cv2.LINE_AA,
-            _SHIFT,
-        )
-        np.maximum(static, patch.astype(np.float32) / 255.0, out=static)
-
-    depth = float(background - foreground)
-    base = (illum * float(background)).astype(np.float32)
-    scale = (illum * depth).astype(np.float32)
-    gains = np.array([0.93, 1.0, 1.06], np.float32)  # slightly bluish dish in BGR
+    scene = Scene.build((w, h), width_px, blur, uneven_lighting, distractors, joints_px, rng,
+                        background, foreground, supersample)
 
     n_frames = poses.shape[0]
     shape = (n_frames, h, w, 3) if color else (n_frames, h, w)
     frames = np.empty(shape, np.uint8)
     in_view = np.empty(n_frames, bool)
     for k in range(n_frames):
-        mask = static.copy()
-        in_view[k] = _draw_chain(mask, joints_px[k], width_px, supersample)
-        if blur > 0:
-            mask = cv2.GaussianBlur(mask, (0, 0), blur)
-        img = base - scale * mask
-        if color:
-            img = img[:, :, None] * gains
+        img, in_view[k] = scene.clean(joints_px[k], color)
         if noise_sigma > 0:
             img = img + rng.standard_normal(img.shape, dtype=np.float32) * np.float32(noise_sigma)
         np.clip(img, 0, 255, out=img)
         frames[k] = (img + 0.5).astype(np.uint8)
+    discs = scene.discs
 
     truth = RenderTruth(
         poses=poses,
