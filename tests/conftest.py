@@ -32,3 +32,17 @@ def random_swimmer(rng: np.random.Generator, n: int, springs: bool = True) -> Sw
         stiffness=rng.uniform(0.0, 3.0, n - 1) if springs else 0.0,
         rest_angles=rng.normal(size=n - 1) if springs else 0.0,
     )
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``hardware`` need a real RoboClaw: they run only with MAGSWIM_HARDWARE=1
+    and are otherwise deselected (reported as deselected, never as passed or skipped)."""
+    import os
+
+    if os.environ.get("MAGSWIM_HARDWARE") == "1":
+        return
+    keep = [it for it in items if it.get_closest_marker("hardware") is None]
+    gone = [it for it in items if it.get_closest_marker("hardware") is not None]
+    if gone:
+        config.hook.pytest_deselected(items=gone)
+        items[:] = keep
