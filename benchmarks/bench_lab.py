@@ -1,8 +1,13 @@
-"""Lab speed: tracking frames per second at 640x480 on one core, and the jitter of the 50 Hz
-control loop against the emulated RoboClaw (hardware in the loop, camera off and on).
+"""Lab speed: tracking frames per second at 640x480 on one core, the jitter of the 50 Hz
+control loop against the emulated RoboClaw (hardware in the loop, camera off and on), and a
+real-time HIL run on a busy machine.
 
 Baselines in the same process: full-frame re-acquisition (tracking without the previous pose)
 for the tracker, and a bare ``time.sleep`` loop for the jitter.
+
+``bench_busy_hil``: a 60 s (``--quick``: 10 s) HIL run at 50 Hz with the rendered camera
+every period (camera and tracker on their own thread), while two busy-loop processes keep both
+cores saturated. Targets: p99 loop lateness < 5 ms, no heartbeat loss, no link fault.
 """
 
 from __future__ import annotations
@@ -81,13 +86,67 @@ def bench_jitter(report, duration=4.0):
             report(f"  target jitter < 2 ms (p99): {'PASS' if j['p99_ms'] < 2 else 'FAIL'}")
 
 
+def bench_busy_hil(report, duration=60.0, busy=2):
+    """Real-time HIL at 50 Hz, rendered camera every period, ``busy`` busy loops running.
+
+    The camera sees 107 x 80 mm (6 px/mm): the paper's swimmer swims about 34 mm in 60 s from
+    the centre and stays in view."""
+    import subprocess
+    import sys
+
+    from magswim.lab.experiment import load_experiment, run_from_config
+    from magswim.lab.record import read_record
+
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(busy)]
+    try:
+        with tempfile.TemporaryDirectory() as d:
+            cfg = load_experiment(None, run__hil=True, run__rate_hz=50.0,
+                                  run__duration_s=duration, run__record=str(Path(d) / "r.jsonl"),
+                                  camera__every=1, camera__px_per_mm=6.0)
+            status, reason, err = "?", "", None
+            try:
+                res = run_from_config(cfg)
+                status, reason = res.status, res.reason
+            except Exception as exc:  # noqa: BLE001 - a benchmark reports, it does not stop
+                err = exc
+                status, reason = "fail", f"{type(exc).__name__}: {exc}"
+            log = read_record(Path(d) / "r.jsonl")
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+    stop = log.stop or {}
+    j = stop.get("jitter", {})
+    health = stop.get("link_health", {})
+    cam = stop.get("camera", {})
+    heartbeat = "heartbeat" in reason
+    report(f"busy HIL   | {duration:g} s at 50 Hz, camera every period, {busy} busy loops: "
+           f"{status}; {len(log.samples)} periods; lateness mean {j.get('mean_ms', 0):.3f} ms, "
+           f"p99 {j.get('p99_ms', float('nan')):.3f} ms, max {j.get('max_ms', 0):.3f} ms, "
+           f"late periods {j.get('late_periods', '?')}")
+    report(f"  link: {', '.join(f'{k} {v}' for k, v in health.items())}")
+    report(f"  camera thread: {', '.join(f'{k} {v}' for k, v in cam.items())}")
+    ok = (status == "success" and j.get("p99_ms", 1e9) < 5.0 and not heartbeat)
+    report(f"  target p99 lateness < 5 ms, no heartbeat loss, no link fault: "
+           f"{'PASS' if ok else 'FAIL'}" + (f" ({reason})" if reason else ""))
+    if err is not None:
+        report(f"  error: {err!r}")
+    return ok
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--only", choices=["tracking", "jitter", "busy"], default=None)
     args = p.parse_args(argv)
-    bench_tracking(print, n=100 if args.quick else 300)
-    bench_jitter(print, duration=1.0 if args.quick else 4.0)
-    return 0
+    ok = True
+    if args.only in (None, "tracking"):
+        bench_tracking(print, n=100 if args.quick else 300)
+    if args.only in (None, "jitter"):
+        bench_jitter(print, duration=1.0 if args.quick else 4.0)
+    if args.only in (None, "busy"):
+        ok = bench_busy_hil(print, duration=10.0 if args.quick else 60.0)
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
