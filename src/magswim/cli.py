@@ -752,6 +752,11 @@ def run_cmd(experiment, hil, virtual_clock, duration, record, debug) -> None:
         cfg = load_experiment(experiment, run__hil=hil, run__duration_s=duration,
                               run__record=record,
                               run__clock="virtual" if virtual_clock else None)
+    except ImportError as exc:
+        msg = _lab_import_error(exc)
+        if msg is None or debug:
+            raise
+        _fail(msg, 2)
     except ValueError as exc:
         if debug:
             traceback.print_exc()
@@ -867,7 +872,8 @@ def runs_plot_cmd(record, run_id, out_path) -> None:
         raise click.BadParameter(f"{record!r} holds {len(runs)} runs; choose one with --run",
                                  param_hint="--out")
     for r in runs:
-        dest = Path(out_path) if out_path else Path(r.path).with_name(f"{r.run_id}.png")
+        stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in str(r.run_id))
+        dest = Path(out_path) if out_path else Path(r.path).with_name(f"{stem}.png")
         tmp = dest.with_name(dest.name + ".part.png")
         plot_run(r, tmp)
         tmp.replace(dest)

@@ -558,3 +558,17 @@ def test_virtual_clock_advances_only_when_slept():
     assert c.advance(0.25) == 0.75
     with pytest.raises(ValueError):
         c.advance(-1)
+
+
+def test_cli_run_without_the_lab_extra_names_the_extra(tmp_path):
+    # a fresh interpreter in which pyserial cannot be imported (as without the 'lab' extra)
+    exp = tmp_path / "exp.toml"
+    exp.write_text("[run]\nhil = true\nclock = 'virtual'\nduration_s = 0.2\n")
+    code = ("import sys; sys.modules['serial'] = None\n"
+            "from magswim.cli import main\n"
+            f"main(['run', {str(exp)!r}, '--record', {str(tmp_path / 'r.jsonl')!r}])\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert "Traceback" not in p.stderr
+    lines = [x for x in p.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1 and "'lab' extra" in lines[0] and "pyserial" in lines[0]
