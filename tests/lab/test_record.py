@@ -94,20 +94,21 @@ def test_documents_carry_run_id_version_host_and_units(tmp_path):
     assert log.array("I").shape == (1,)  # a failed read is NaN
 
 
-def test_samples_reach_the_disk_within_the_fsync_interval(tmp_path):
-    # the writer thread flushes each line at once and fsyncs at least every interval: another
-    # reader sees the samples without the recorder being closed
+def test_samples_reach_the_os_at_once_and_the_disk_within_the_fsync_interval(tmp_path):
+    # each line is flushed to the operating system as it is recorded (another reader sees it
+    # at once, and a killed process cannot lose it); the background thread fsyncs
     p = tmp_path / "r.jsonl"
     rec = RunRecorder(p, fsync_interval=0.2)
     rec.start({})
+    n0 = rec.fsyncs  # the start document is fsync'ed at once
+    assert n0 >= 1
     for k in range(50):
         rec.sample(k=k, t=0.02 * k)
+        assert len(read_record(p).samples) == k + 1
     deadline = time.monotonic() + 30.0
-    while time.monotonic() < deadline:
-        if len(read_record(p).samples) == 50:
-            break
+    while rec.fsyncs == n0 and time.monotonic() < deadline:
         time.sleep(0.01)
-    assert len(read_record(p).samples) == 50
+    assert rec.fsyncs > n0
     assert read_record(p).status == "incomplete"
     rec.stop("success")
     assert read_record(p).status == "success"

@@ -355,7 +355,9 @@ def test_kill_leaves_a_readable_record_and_the_controller_stops(tmp_path, ready)
         log = read_record(rec)
         assert log.status == "incomplete" and log.start is not None
         assert log.descriptor is not None
-        assert len(log.samples) >= ready - 1  # at most the queue of the last milliseconds
+        # every sample the loop recorded before the kill is there (written to the OS at once;
+        # on_tick(ready) runs after sample ready)
+        assert len(log.samples) >= ready + 1
         # the controller's own serial timeout (0.4 s, programmed on connect) zeroes the coils
         # 0.4 s after the last valid packet (the emulator's timer, in its own time)
         deadline = time.monotonic() + 30.0
@@ -572,3 +574,39 @@ def test_cli_run_without_the_lab_extra_names_the_extra(tmp_path):
     assert "Traceback" not in p.stderr
     lines = [x for x in p.stderr.splitlines() if x.strip()]
     assert len(lines) == 1 and "'lab' extra" in lines[0] and "pyserial" in lines[0]
+
+
+def test_monitor_sees_the_run_and_its_requests_stop_and_pause_it(tmp_path):
+    from magswim.lab.monitor import RunMonitor
+
+    mon = RunMonitor(maxlen=20)  # small: a consumer that never drains loses documents
+    with SimulatedRig.virtual(paper_swimmer(), coils()) as rig:
+        def on_tick(k, t):
+            if k == 10:
+                mon.request_pause()
+            elif k == 20:
+                mon.request_resume()
+            elif k == 30:
+                mon.request_stop()
+
+        exp = hil_experiment(rig, tmp_path / "r.jsonl", duration=2.0, monitor=mon,
+                             on_tick=on_tick)
+        res = exp.run()
+        duties = rig.emulator.duties
+    assert res.status == "abort" and res.reason == "stopped from dashboard"
+    assert duties == (0.0, 0.0)
+    log = read_record(res.record)
+    states = [s["state"] for s in log.samples]
+    assert states[11:21] == ["paused"] * 10 and states[10] == "running"
+    assert states[21] == "running"
+    assert all(s["duty"] == [0.0, 0.0] for s in log.samples[11:21])
+    assert [e["kind"] for e in log.events if e["kind"] in ("pause", "resume")] == \
+        ["pause", "resume"]
+    # what the loop published: the newest sample is the record's last, the frame is there
+    assert mon.latest_sample["k"] == log.samples[-1]["k"] == 30
+    assert mon.latest_frame is not None and mon.latest_frame.shape == (480, 640)
+    assert mon.run_state == "stopped" and mon.status == "abort"
+    # 31 samples + 6 states + 2 events were offered; the queue kept 20 and counted the rest
+    assert mon.published == 20 and mon.dropped == 19  # bounded: the loop never waited
+    docs = mon.drain()
+    assert len(docs) == 20 and docs[0] == {**docs[0], "type": "state", "state": "precheck"}

@@ -14,12 +14,12 @@ documents follow Bluesky's run model:
 
 A record without a stop document reads as ``incomplete`` (a killed or crashed run).
 
-Durability: documents go through a queue to a writer thread (the control loop never waits for
-the disk), which flushes each line to the operating system at once and ``fsync``\\ s the file
-at least every ``fsync_interval`` (0.5 s) and after the start and stop documents. A killed
-process therefore loses nothing that reached the queue more than a few milliseconds before the
-kill; a power cut loses at most the last ``fsync_interval`` of samples (and any cut-off last
-line is skipped on reading).
+Durability: each document is written and flushed to the operating system as it is recorded
+(a line into the page cache); a background thread ``fsync``\\ s the file at least every
+``fsync_interval`` (0.5 s), and the start and stop documents are fsync'ed at once, so the
+control loop never waits for the disk. A killed process loses nothing it recorded; a power cut
+(or a kernel crash) loses at most the last ``fsync_interval`` of samples, and a cut-off last
+line is skipped on reading.
 
 One run, one record: :class:`RunRecorder` refuses a file that already holds anything; given a
 directory it writes ``<dir>/<run id>.jsonl``. :func:`read_runs` returns every run of a file
@@ -33,7 +33,6 @@ import json
 import math
 import os
 import platform
-import queue
 import socket
 import sys
 import threading
@@ -102,9 +101,6 @@ def resolve_record_path(path: str | Path, run_id: str) -> Path:
     return p
 
 
-_CLOSE = object()
-
-
 class RunRecorder:
     """Writer of one run record (see the module docstring).
 
@@ -117,13 +113,20 @@ class RunRecorder:
     fsync_interval : float
         Longest time between two ``fsync`` calls [s], (0, 10].
     threaded : bool
-        Write from a background thread (default); ``False`` writes in the caller.
+        ``fsync`` from a background thread (default); ``False`` fsyncs in the caller when
+        the interval has passed.
 
     Raises
     ------
     ValueError
         Before anything is created, if the file already holds a run or the interval is out of
         range; ``OSError`` if it cannot be created.
+
+    Notes
+    -----
+    Each document is written and flushed to the operating system by the caller (tens of
+    microseconds: a line of JSON into the page cache), so a killed process loses nothing it
+    recorded; only the ``fsync`` (which waits for the disk) runs on the background thread.
     """
 
     def __init__(self, path: str | Path, run_id: str | None = None,
@@ -142,69 +145,50 @@ class RunRecorder:
         self.n_samples = 0
         self.n_events = 0
         self.write_errors = 0
-        self._error: BaseException | None = None
-        self._q: queue.SimpleQueue | None = None
+        self.fsyncs = 0
+        self._lock = threading.Lock()
+        self._dirty = False
+        self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         if threaded:
-            self._q = queue.SimpleQueue()
-            self._thread = threading.Thread(target=self._writer, name="RunRecorder",
+            self._thread = threading.Thread(target=self._syncer, name="RunRecorder-fsync",
                                             daemon=True)
             self._thread.start()
 
     # ------------------------------------------------------------------ writing
-    def _line(self, doc: dict, sync: bool) -> None:
+    def _fsync(self) -> None:
         try:
-            self._f.write(json.dumps(doc, default=json_default, allow_nan=False) + "\n")
-            self._f.flush()
-            now = time.monotonic()
-            if sync or now - self._last_sync >= self._interval:
-                os.fsync(self._f.fileno())
-                self._last_sync = now
+            os.fsync(self._f.fileno())
+            self.fsyncs += 1
         except (OSError, ValueError):
             self.write_errors += 1
-            if sync:
-                raise
+        self._last_sync = time.monotonic()
 
-    def _writer(self) -> None:
-        assert self._q is not None
-        while True:
-            try:
-                item = self._q.get(timeout=self._interval)
-            except queue.Empty:
-                if time.monotonic() - self._last_sync >= self._interval:
-                    try:
-                        os.fsync(self._f.fileno())
-                    except (OSError, ValueError):
-                        self.write_errors += 1
-                    self._last_sync = time.monotonic()
-                continue
-            if item is _CLOSE:
-                return
-            doc, done = item
-            if done is None:
-                self._line(doc, False)
-                continue
-            try:
-                self._line(doc, True)
-            except (OSError, ValueError) as exc:
-                self._error = exc
-            done.set()
+    def _syncer(self) -> None:
+        while not self._stop.wait(self._interval / 2):
+            if self._dirty and time.monotonic() - self._last_sync >= self._interval / 2:
+                self._dirty = False
+                self._fsync()
 
     def _put(self, doc: dict, sync: bool = False) -> None:
         if self.closed:
             return
         doc = {"type": doc.pop("type"), "run": self.run_id, **doc}
-        if self._q is None:
-            self._line(doc, sync)
-        elif not sync:
-            self._q.put((doc, None))
-        else:  # after everything queued before it, and wait for it to be on disk
-            done = threading.Event()
-            self._q.put((doc, done))
-            done.wait()
-            if self._error is not None:
-                err, self._error = self._error, None
-                raise err
+        line = json.dumps(doc, default=json_default, allow_nan=False) + "\n"
+        with self._lock:
+            try:
+                self._f.write(line)
+                self._f.flush()
+            except (OSError, ValueError):
+                self.write_errors += 1
+                if sync:
+                    raise
+                return
+            self._dirty = True
+        if sync or (self._thread is None
+                    and time.monotonic() - self._last_sync >= self._interval):
+            self._dirty = False
+            self._fsync()
 
     def start(self, config: dict, **info) -> None:
         """Write the start document (synchronously, fsync'ed)."""
@@ -238,19 +222,19 @@ class RunRecorder:
         self.close()
 
     def close(self) -> None:
-        """Write what is queued and close the file (idempotent)."""
+        """Flush, fsync and close the file (idempotent)."""
         if self.closed:
             return
-        if self._q is not None and self._thread is not None:
-            self._q.put(_CLOSE)
+        self._stop.set()
+        if self._thread is not None:
             self._thread.join()
             self._thread = None
         self.closed = True
         try:
             self._f.flush()
-            os.fsync(self._f.fileno())
         except (OSError, ValueError):
             self.write_errors += 1
+        self._fsync()
         self._f.close()
 
 

@@ -131,6 +131,7 @@ class FrameEstimate:
     estimate: Any
     frame_t: float
     arrival_t: float
+    frame: Any = None
 
 
 class CameraWorker:
@@ -204,7 +205,7 @@ class CameraWorker:
                 self.frames += 1
                 if self._latest is not None and self._latest.seq > self._taken:
                     self.dropped += 1
-                self._latest = FrameEstimate(self.frames, est, float(ft), arrival)
+                self._latest = FrameEstimate(self.frames, est, float(ft), arrival, frame)
             self._first.set()
             left = self.min_interval - (_time.monotonic() - t_start)
             if left > 0:
@@ -368,6 +369,10 @@ class Experiment:
         ahead of every ordinary process, so the loop keeps time on a saturated machine. The
         loop sleeps between periods, and the kernel's real-time throttling
         (``sched_rt_runtime_us``) bounds what a runaway loop could take. ``None``: off.
+    monitor : RunMonitor, optional
+        A live view (:class:`~magswim.lab.monitor.RunMonitor`): the loop publishes its state,
+        samples, events and the newest camera frame into it without waiting, and it forwards
+        stop, pause and resume requests.
     switch_interval : float or None
         On a real clock, the interpreter's thread switch interval during the run [s]
         (``sys.setswitchinterval``; default 0.5 ms so that a camera thread holding the
@@ -397,6 +402,7 @@ class Experiment:
     priority: int | None = -10
     realtime_priority: int | None = 10
     switch_interval: float | None = 0.0005
+    monitor: Any = None
 
     def __post_init__(self):
         if not (0 < float(self.rate_hz) <= 1000):
@@ -421,6 +427,8 @@ class Experiment:
         self._clock = as_clock(self.clock)
         self._stop_request = threading.Event()
         self._stop_reason = ""
+        self._pause_request = threading.Event()
+        self._pause_reason = ""
         self.record_path: Path | None = None
 
     # ------------------------------------------------------------------ control
@@ -428,6 +436,16 @@ class Experiment:
         """Ask the loop to stop safely at its next period (status ``abort``); thread-safe."""
         self._stop_reason = reason
         self._stop_request.set()
+
+    def request_pause(self, reason: str = "pause requested") -> None:
+        """Coils to zero from the next period until :meth:`request_resume` (state
+        ``paused``; the run's time and schedule go on); thread-safe."""
+        self._pause_reason = reason
+        self._pause_request.set()
+
+    def request_resume(self) -> None:
+        """Undo :meth:`request_pause` at the next period; thread-safe."""
+        self._pause_request.clear()
 
     def precheck(self) -> None:
         """Refuse a waveform that breaks a coil limit, before anything moves (open loop: the
@@ -477,9 +495,17 @@ class Experiment:
                           "every": self.camera_every})
         rec.descriptor()
         t0 = clock.now()
+        mon = self.monitor
+        if mon is not None:
+            mon.attach(self, rec.run_id, {"config": self.config, "rate_hz": self.rate_hz,
+                                          "duration_s": self.duration,
+                                          "calibration": self.calibration})
+            mon.state("precheck")
 
         def link_event(kind: str, **data) -> None:
             rec.event(f"link.{kind}", clock.now() - t0, **data)
+            if mon is not None:
+                mon.event(f"link.{kind}", clock.now() - t0, **data)
 
         link = getattr(self.driver, "link", None)
         if link is not None and hasattr(link, "on_event"):
@@ -514,6 +540,8 @@ class Experiment:
             self.driver.arm(self.limits)
             state = "running"
             rec.event("armed", 0.0)
+            if mon is not None:
+                mon.state("armed")
             real = not clock.virtual
             with _realtime(self.priority if real else None,
                            self.realtime_priority if real else None,
@@ -547,6 +575,9 @@ class Experiment:
         susp = self.suspender
         if susp is not None:
             susp.reset()
+        mon = self.monitor
+        shown = None
+        manual = False
         t0 = clock.now()
         n_steps = int(round(self.duration * self.rate_hz))
         for k in range(n_steps + 1):
@@ -564,11 +595,15 @@ class Experiment:
                 if fe is not None:
                     new = fe.estimate
                     frame_t, frame_age = fe.frame_t, clock.now() - fe.arrival_t
+                    if mon is not None:
+                        mon.frame(fe.frame, fe.frame_t, fe.estimate)
             elif self.camera is not None and k % self.camera_every == 0:
                 frame, ft = self.camera.read()
                 if frame is not None and self.tracker is not None:
                     new = self.tracker.update(frame, t)
                     frame_t, frame_age = float(ft), 0.0
+                    if mon is not None:
+                        mon.frame(frame, float(ft), new)
             if new is not None:
                 if new.lost:
                     if tracked_before is not False:
@@ -592,7 +627,18 @@ class Experiment:
                     rec.event("suspend_abort", t)
                     raise _Stop(f"tracking lost: not regained within {susp.resume_within_s:g} s "
                                 f"of the pause")
-            paused = susp is not None and susp.paused
+            if self._pause_request.is_set() != manual:
+                manual = not manual
+                rec.event("pause" if manual else "resume", t,
+                          reason=self._pause_reason if manual else "resume requested")
+                if mon is not None:
+                    mon.event("pause" if manual else "resume", t)
+            paused = (susp is not None and susp.paused) or manual
+            if mon is not None and shown != paused:
+                shown = paused
+                mon.state("paused" if paused else "running",
+                          "tracking lost" if paused and not manual else
+                          (self._pause_reason if manual else ""))
             # -- field and coils
             if paused:
                 B = np.zeros(2)
@@ -634,6 +680,19 @@ class Experiment:
             rec.sample(k=k, t=t, lag=lag, state="paused" if paused else "running", B=B,
                        duty=duty, I=current, pose=pose, conf=conf, frame_t=frame_t,
                        frame_age=frame_age)
+            if mon is not None:
+                mon.sample({"k": k, "t": t, "lag": lag, "state": "paused" if paused else
+                            "running", "B": [float(B[0]), float(B[1])],
+                            "duty": [float(duty[0]), float(duty[1])],
+                            "I": None if current is None else [float(current[0]),
+                                                               float(current[1])],
+                            "pose": None if pose is None else [float(x) for x in pose],
+                            "conf": conf, "frame_age": frame_age})
+                if k % 10 == 0 and hasattr(self.driver, "link_health"):
+                    try:
+                        mon.health(self.driver.link_health())
+                    except Exception:  # noqa: BLE001 - diagnostics only
+                        pass
             if self.on_tick is not None:
                 self.on_tick(k, t)
 
@@ -659,6 +718,9 @@ class Experiment:
             extra = {"camera": worker.stats()} if worker is not None else {}
             rec.stop(status, reason, safe=safe_ok, jitter=jit, link_health=health,
                      exit_code=EXIT_CODES.get(status, 1), **extra)
+            if self.monitor is not None:
+                self.monitor.health(health)
+                self.monitor.state("stopped", reason, status=status)
         return ExperimentResult(status, rec.path, len(lags), jit, reason, rec.run_id,
                                 safe_ok, health)
 
