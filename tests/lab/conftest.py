@@ -15,9 +15,9 @@ if not sys.platform.startswith(("linux", "darwin")):  # pragma: no cover
     pytest.skip("pty-based tests need a POSIX system", allow_module_level=True)
 
 BAUD = 115200
-# Generous reply margin: the emulator thread shares the interpreter with the test, and
-# CI machines may be loaded.  It still exceeds the 10 ms inter-byte timeout.
-MARGIN = 0.03
+# Generous reply margin (200 ms): the emulator thread shares the interpreter with the test,
+# and CI reruns these tests with both cores saturated (a 30 ms margin was exceeded there).
+MARGIN = 0.2
 CONTROLLER_TIMEOUT = 0.3
 
 

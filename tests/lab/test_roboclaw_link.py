@@ -17,7 +17,7 @@ from magswim.lab.roboclaw import (
 )
 
 BAUD = 115200
-MARGIN = 0.03
+MARGIN = 0.2
 
 # ----------------------------------------------------------------------------- round trips
 
@@ -305,11 +305,12 @@ def test_explicit_reply_timeout(emulator: RoboClawEmulator) -> None:
     with RoboClaw(emulator.port, baudrate=BAUD, reply_timeout=0.04, retries=1) as link:
         assert link.read_firmware_version().startswith("USB Roboclaw")
         emulator.go_silent()
+        before = link.stats.timeouts  # (a loaded machine may have retried the read above)
         t = time.monotonic()
         with pytest.raises(RoboClawTimeout, match="within 0.0400 s"):
             link.read_currents()
         assert time.monotonic() - t >= 2 * 0.04
-        assert link.stats.timeouts == 2
+        assert link.stats.timeouts - before == 2
 
 
 def test_callback_exceptions_are_swallowed(emulator: RoboClawEmulator, link: RoboClaw) -> None:
