@@ -107,9 +107,13 @@ def test_paper_multipliers_match_finite_differences_of_S(paper):
     assert r.converged and r.stable and r.classification == "stable node"
     assert r.residual < 1e-9
     J = _fd_jacobian(paper, FIELD, r.theta, 1.0)
-    np.testing.assert_allclose(r.monodromy, J, atol=1e-6)
+    # central differences with h = 1e-4 of a map integrated to rtol 1e-13: truncation
+    # h^2 |S'| / 6 and noise ~1e-13 / h = 1e-9 (measured 2e-11 on the entries)
+    np.testing.assert_allclose(r.monodromy, J, atol=1e-9)
     mu_fd = np.sort(np.abs(np.linalg.eigvals(J)))[::-1]
-    np.testing.assert_allclose(np.abs(r.multipliers), mu_fd, atol=1e-6)
+    # relative, since mu_2 = 7.6e-6: measured 3e-10 (mu_1) and 5e-8 (mu_2)
+    np.testing.assert_allclose(np.abs(r.multipliers), mu_fd, rtol=1e-6)
+    assert r.resolved.all() and not r.from_liouville.any()  # both are eigenvalues here
     # the orbit is a fixed point of the independent map too
     np.testing.assert_allclose(_S_reference(paper, FIELD, r.theta, 1.0), r.theta, atol=1e-9)
 
@@ -122,9 +126,11 @@ def test_map_jacobian_matches_finite_differences_with_drift(chain):
     thT, jac = stroboscopic_map(chain, fld, th0, jacobian=True)
     np.testing.assert_allclose(thT, _S_reference(chain, fld, th0, T), atol=1e-9)
     J = _fd_jacobian(chain, fld, th0, T)
-    np.testing.assert_allclose(jac, J, atol=1e-6)
+    # as above: measured 1.1e-10 on entries up to 0.17
+    np.testing.assert_allclose(jac, J, atol=1e-9)
     mu, mu_fd = np.linalg.eigvals(jac), np.linalg.eigvals(J)
-    np.testing.assert_allclose(np.sort_complex(mu), np.sort_complex(mu_fd), atol=1e-6)
+    # eigenvalues 0.41, 6.5e-7 and one at round-off (~1e-17): measured 2e-10 on the largest
+    np.testing.assert_allclose(np.sort_complex(mu), np.sort_complex(mu_fd), atol=1e-9)
 
 
 def test_liouville_product_of_multipliers(paper, chain):
@@ -150,6 +156,54 @@ def test_liouville_product_of_multipliers(paper, chain):
         assert prod > 1e-7  # well above the rounding level (~1e-13) of the monodromy entries
         assert math.log(prod) == pytest.approx(integral, rel=1e-6, abs=1e-6)
         assert r.log_det == pytest.approx(integral, rel=1e-6, abs=1e-6)
+
+
+@pytest.mark.parametrize("mn", [0.3, 0.52])
+def test_multiplier_below_the_resolution_comes_from_liouville(mn):
+    """A strongly contracting orbit (Mn_1 = 0.3, 0.52, c2/c1 = 2): mu_2 (~1e-17, ~1e-31) is
+    below what the eigenvalues of the computed monodromy resolve (on the `magswim stability
+    --scan mn` grid they gave 0.0 at Mn_1 = 0.43 and -6.6e-24 at 0.52), so it comes from
+    Liouville's formula. Reference: mu_1 by central
+    differences of scipy's map and exp(int tr Df dt) with the trace by central differences of
+    the public rhs along scipy's orbit, Simpson's rule."""
+    sw = Swimmer.from_groups(magnetoviscous_t=[mn, 2 * mn], drag_ratio=0.5)
+    fld = classic(1.0, 1.0)
+    r = floquet(sw, fld)
+    assert r.converged and r.stable and r.classification == "stable node"
+    T = 2 * np.pi
+    assert r.from_liouville.tolist() == [False, True] and r.resolved.all()
+    assert abs(r.multipliers[1]) < r.resolution < abs(r.multipliers[0])
+    assert r.multipliers[1].real > 0  # det Phi = exp(...) > 0 and mu_1 > 0
+    J = _fd_jacobian(sw, fld, r.theta, T)
+    mu1 = np.max(np.abs(np.linalg.eigvals(J)))
+    # mu_1 = 1.6e-4 and 2.4e-7: the map's noise 1e-13 / h relative to it (measured 3e-8 and
+    # 1.2e-5)
+    assert abs(r.multipliers[0]) == pytest.approx(mu1, rel=1e-7 if mn < 0.4 else 1e-4)
+    ts = np.linspace(0.0, T, 4001)
+    sol = solve_ivp(_theta_dot(sw, fld), (0.0, T), r.theta, method="DOP853", rtol=1e-13,
+                    atol=1e-15, t_eval=ts)
+    th, u = sol.y.T, fld(ts)
+    h = 1e-6
+    trace = sum((rhs(th + h * e, u, sw)[:, 2 + k] - rhs(th - h * e, u, sw)[:, 2 + k]) / (2 * h)
+                for k, e in enumerate(np.eye(2)))
+    log_det = simpson(trace, x=ts)
+    # log det ~ -48 and -87 to ~1e-9 absolute (measured 5e-10, 1e-9): the product likewise
+    assert r.log_det == pytest.approx(log_det, abs=1e-8)
+    assert np.prod(r.multipliers).real == pytest.approx(math.exp(log_det), rel=1e-8)
+    d = r.to_dict()
+    assert d["from_liouville"] == [False, True] and d["resolution"] == r.resolution
+
+
+def test_unresolved_multipliers_are_flagged_not_reported():
+    """At Mn_1 = 2 both multipliers (~1e-26 and ~1e-124) are below the integrator's
+    resolution (atol 1e-13 on the monodromy's entries): only their product is known
+    (Liouville), so both are flagged as upper bounds."""
+    sw = Swimmer.from_groups(magnetoviscous_t=[2.0, 4.0], drag_ratio=0.5)
+    r = floquet(sw, classic(1.0, 1.0))
+    assert r.converged and r.stable
+    assert not r.resolved.any() and not r.from_liouville.any()
+    assert np.all(np.abs(r.multipliers) < r.resolution)
+    assert r.resolution == pytest.approx(1e-13, rel=1e-3)  # atol: ||Phi|| ~ 1e-26
 
 
 @pytest.mark.parametrize("alpha", [0.7, -2.4, np.pi / 2])

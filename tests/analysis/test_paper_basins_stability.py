@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import simpson, solve_ivp
 
 from magswim.analysis import (
     basins,
@@ -20,6 +21,7 @@ from magswim.analysis import (
     torus_distance,
 )
 from magswim.fields import classic, harmonic
+from magswim.model.kinematics import rhs
 from magswim.presets import PAPER, paper_swimmer
 
 FIELD = classic(PAPER.b0, PAPER.omega)
@@ -31,14 +33,61 @@ def fit():
     return fit_red_loop()
 
 
+def _scipy_harmonics(mn, periods=12, samples=256):
+    """Steady first harmonics of the SI paper swimmer at Mn_1 = mn by scipy DOP853 on the public
+    rhs from rest, the field B0 (1, sin wt) written out, a sin(wt + phi) by least squares (an
+    independent route: not the library's variational integrator, Newton or DFT fit)."""
+    sw = paper_swimmer(magnetoviscous=mn)
+    T = 2 * math.pi / PAPER.omega
+
+    def f(t, q):
+        return rhs(q[2:], [PAPER.b0, PAPER.b0 * math.sin(PAPER.omega * t)], sw)
+
+    sol = solve_ivp(f, (0.0, periods * T), np.zeros(4), method="DOP853", rtol=1e-11,
+                    atol=1e-14, dense_output=True)
+    t = (periods - 1) * T + np.arange(samples) * T / samples
+    M = np.column_stack([np.ones_like(t), np.cos(PAPER.omega * t), np.sin(PAPER.omega * t)])
+    c = np.linalg.lstsq(M, sol.sol(t)[2:].T, rcond=None)[0]
+    return np.hypot(c[1], c[2]), np.arctan2(c[1], c[2])
+
+
 def test_red_loop_fit(fit):
-    """Mn_1 ~ 0.1 reproduces the loop 0.35 sin(wt - 1.817), 0.53 sin(wt - 0.7186)."""
-    assert 0.095 < fit.magnetoviscous < 0.105
-    assert np.linalg.norm(fit.residual) < 0.015
-    np.testing.assert_allclose(fit.amplitude, [0.35, 0.53], atol=0.01)
-    np.testing.assert_allclose(fit.phase, [-1.817, -0.7186], atol=0.015)
-    d = fit.to_dict()
-    assert d["paper_multipliers"] == [0.0603, 0.000083147]
+    """The fit's orbit is the steady orbit (scipy, independently), and the fitted Mn_1 is a
+    least-squares minimum of the phasor residual against the paper's loop 0.35 sin(wt - 1.817),
+    0.53 sin(wt - 0.7186): the residual, recomputed by scipy, grows on either side."""
+    amp, ph = _scipy_harmonics(fit.magnetoviscous)
+    # both integrations at <= 1e-11 tolerances, 11 periods of contraction by 0.06: measured
+    # 1e-12 rad
+    np.testing.assert_allclose(fit.amplitude, amp, atol=1e-10)
+    np.testing.assert_allclose(fit.phase, ph, atol=1e-10)
+    zp = np.array([0.35 * np.exp(-1.817j), 0.53 * np.exp(-0.7186j)])  # the paper's numbers
+    z = amp * np.exp(1j * ph) - zp
+    np.testing.assert_allclose(fit.residual, np.concatenate([z.real, z.imag]), atol=1e-10)
+
+    def F(mn):
+        a, p = _scipy_harmonics(mn)
+        return float(np.sum(np.abs(a * np.exp(1j * p) - zp) ** 2))
+
+    f0 = float(np.sum(np.abs(z) ** 2))
+    # a 0.1 % step changes F by ~F'' h^2 ~ 1e-9 against F's accuracy ~1e-12
+    assert F(fit.magnetoviscous * 0.999) > f0 and F(fit.magnetoviscous * 1.001) > f0
+    # the paper's loop to the stated tolerance (0.01 rad in amplitude, 0.02 rad in phase)
+    np.testing.assert_allclose(amp, [0.35, 0.53], atol=0.01)
+    np.testing.assert_allclose(ph, [-1.817, -0.7186], atol=0.02)
+
+
+def test_paper_choice_is_computed_not_pasted(fit):
+    """design.PAPER_CHOICE = (Mn_1, 2 Mn_1): Mn_1 our red-loop fit (to every digit, so it moves
+    with the fit), c2/c1 = 2 the paper's own value (section "Optimal Swimmer")."""
+    from magswim import design
+    from magswim.design import magnetization
+
+    c1, c2 = design.PAPER_CHOICE
+    assert c1 == fit.magnetoviscous  # not a rounded copy (it was 0.0997)
+    assert c2 / c1 == 2.0 == design.PAPER_RATIO
+    assert magnetization.PAPER_CHOICE == design.paper_choice() == (c1, c2)
+    with pytest.raises(AttributeError, match="no attribute 'PAPER_CHOICES'"):
+        _ = design.PAPER_CHOICES
 
 
 def test_multipliers_at_the_fit_against_the_paper(fit):
@@ -46,8 +95,23 @@ def test_multipliers_at_the_fit_against_the_paper(fit):
     smaller than the paper's 8.3e-5 and is not resolved by ode45-default numerics (see
     magswim.analysis.paper)."""
     mu = np.abs(fit.multipliers)
-    assert mu[0] == pytest.approx(0.0603, rel=0.01)
-    assert 5e-6 < mu[1] < 1.2e-5
+    assert mu[0] == pytest.approx(0.0603, rel=0.01)  # the paper's, to its stated 1 %
+    # mu_2 against Liouville's formula with the trace of Df integrated independently (scipy
+    # orbit, central differences of the public rhs, Simpson): mu_1 mu_2 = exp(int tr Df dt)
+    sw = paper_swimmer(magnetoviscous=fit.magnetoviscous)
+    T = 2 * math.pi / PAPER.omega
+    ts = np.linspace(0.0, T, 2001)
+
+    def f(t, th):
+        return rhs(th, [PAPER.b0, PAPER.b0 * math.sin(PAPER.omega * t)], sw)[2:]
+
+    x = solve_ivp(f, (0.0, T), fit.orbit.theta, method="DOP853", rtol=1e-13, atol=1e-15,
+                  t_eval=ts).y.T
+    d = 1e-6
+    tr = [sum((f(t, xi + d * e)[k] - f(t, xi - d * e)[k]) / (2 * d) for k, e in
+              enumerate(np.eye(2))) for t, xi in zip(ts, x, strict=True)]
+    # log det ~ -14.6 to ~1e-10 by Simpson on 2000 intervals: mu_2 to ~1e-9 (measured 3e-10)
+    assert mu[1] == pytest.approx(math.exp(simpson(tr, x=ts)) / mu[0], rel=3e-9)
     cmp = compare_with_paper(fit)
     loose = cmp["finite_difference_ode45_defaults"]
     assert loose[0] == pytest.approx(mu[0], rel=1e-3)  # robust
@@ -117,14 +181,26 @@ def test_basins_bad_input():
 
 def test_step_in_of_rotating_field_at_mn_one_third():
     """Equal links turn as a rod about the joint; sin(lag) = 1 / (3 Mn) has a solution only for
-    Mn >= 1/3: below it the swimmer cannot follow the rotating field."""
+    Mn >= 1/3: below it the swimmer cannot follow the rotating field. Closed form below it: the
+    lag psi obeys psi' = 1 - 3 Mn sin(psi) (unit field rate), it slips at the mean rate
+    sqrt(1 - 9 Mn^2), so the rod turns 1 - sqrt(1 - 9 Mn^2) times per field period."""
     s = scan_magnetoviscous([0.28, 0.31, 0.345, 0.38], magnetization_ratio=1.0, field=ROT)
     t = s.first("step-in", "step-out")
     assert t is not None and t.kind == "step-in"
     assert t.between[0] < 1 / 3 < t.between[1]
-    assert not s.result.converged[0] or s.result.winding[0].tolist() != [1, 1] or \
-        s.spectral_radius[0] >= 1
-    assert s.stable[-1] and s.result.winding[-1].tolist() == [1, 1]
+    assert s.transitions == [t]
+    # below 1/3 the response is quasi-periodic: no 1:1 periodic orbit exists, Newton cannot
+    # converge, and the swimmer turns less than once per period (the closed form above)
+    assert not s.result.converged[0] and not s.result.converged[1]
+    assert not s.stable[0] and not s.stable[1]
+    for k, mn in enumerate((0.28, 0.31)):
+        turns = 1.0 - math.sqrt(1.0 - 9.0 * mn**2)  # 0.457 and 0.632
+        # the transient's mean over its last block of 5 periods, which holds 2.7 and 3.2 slip
+        # cycles: a partial cycle leaves up to ~1/(2 * 5) of a turn (measured 0.02)
+        np.testing.assert_allclose(s.result.rotation[k], turns, atol=0.05)
+    # above it: the stable 1:1 orbit, turning once per period, lagging by asin(1 / (3 Mn))
+    assert s.stable[2] and s.stable[3]
+    assert s.result.winding[2:].tolist() == [[1, 1], [1, 1]]
 
 
 def test_multipliers_along_mn_classic_field():
@@ -168,6 +244,19 @@ def test_scan_bad_input():
 
 
 def test_fit_is_reported_in_paper_units(fit):
-    d = fit.to_dict()
-    assert d["fitted_drag_ratio"] is False
-    assert math.isclose(d["drag_ratio"], 0.5)
+    """The fitted number is the paper's group Mn_1 = V h m_t,1 B0 / (xi_n L^3 w) of the SI
+    swimmer it fitted (computed here from that swimmer's SI parameters), and the dimensionless
+    swimmer with those groups under (1, sin t) has the SI swimmer's multipliers (time scaled by
+    1/w: the stroboscopic maps are the same)."""
+    from magswim.analysis import floquet
+    from magswim.model import Swimmer
+
+    sw = paper_swimmer(magnetoviscous=fit.magnetoviscous)
+    L, V, xi_n = sw.lengths[0], sw.volumes[0], sw.xi_n[0]
+    mn = V * sw.magnetization * sw.m_t[0] * PAPER.b0 / (xi_n * L**3 * PAPER.omega)
+    assert mn == pytest.approx(fit.magnetoviscous, rel=1e-13)
+    assert sw.m_t[1] / sw.m_t[0] == 2.0 and sw.xi_t[0] / sw.xi_n[0] == pytest.approx(0.5)
+    dimless = Swimmer.from_groups(magnetoviscous_t=[mn, 2 * mn], drag_ratio=0.5)
+    r = floquet(dimless, classic(1.0, 1.0))
+    # both at rtol 1e-11 on the same scaled problem: measured agreement 4e-13
+    np.testing.assert_allclose(np.abs(r.multipliers), np.abs(fit.multipliers), rtol=1e-10)

@@ -36,18 +36,40 @@ def system() -> CoilSystem:
 
 
 # -- geometry ---------------------------------------------------------------------------------
+def _biot_savart_center(radius: float, turns: int, spacing: float, n: int = 64) -> float:
+    """Axial field per ampere at the centre of two coaxial circular loops at z = +-spacing/2,
+    summed element by element from the Biot-Savart law dB = mu0 I dl x r / (4 pi |r|^3)
+    (midpoint rule on the exact circle; at an on-axis point every element contributes the
+    same, so the sum is exact to round-off for any n)."""
+    phi = (np.arange(n) + 0.5) * 2 * np.pi / n
+    total = np.zeros(3)
+    for zc in (-spacing / 2, spacing / 2):
+        pos = np.stack([radius * np.cos(phi), radius * np.sin(phi), np.full(n, zc)], -1)
+        dl = np.stack([-np.sin(phi), np.cos(phi), np.zeros(n)], -1) * radius * 2 * np.pi / n
+        r = -pos  # from each element to the centre
+        total += turns * MU_0 / (4 * np.pi) * np.sum(
+            np.cross(dl, r) / np.linalg.norm(r, axis=1, keepdims=True) ** 3, axis=0)
+    assert abs(total[0]) < 1e-12 * abs(total[2]) and abs(total[1]) < 1e-12 * abs(total[2])
+    return float(total[2])
+
+
 @pytest.mark.parametrize(("radius", "turns"), [(0.02, 1), (0.06, 120), (0.15, 400)])
 def test_magpylib_matches_closed_form(radius: float, turns: int) -> None:
     pair = _pair("x", radius=radius, turns=turns)
-    closed = (4 / 5) ** 1.5 * MU_0 * turns / radius
-    assert helmholtz_center_field(radius, turns) == pytest.approx(closed, rel=1e-15)
-    assert abs(pair.center_field_per_amp / closed - 1) < 1e-6
-    assert abs(pair.closed_form_center_field_per_amp() / closed - 1) < 1e-12
+    reference = _biot_savart_center(radius, turns, spacing=radius)  # Helmholtz: d = R
+    # the closed form (4/5)^(3/2) mu0 N / R against the element sum: round-off only
+    assert helmholtz_center_field(radius, turns) == pytest.approx(reference, rel=1e-12)
+    assert pair.closed_form_center_field_per_amp() == pytest.approx(reference, rel=1e-12)
+    # magpylib's current-loop model (elliptic integrals) against the same sum: measured 1e-15
+    assert abs(pair.center_field_per_amp / reference - 1) < 1e-12
 
 
 def test_non_helmholtz_spacing_closed_form() -> None:
     pair = _pair("y", spacing=0.09)
-    assert abs(pair.center_field_per_amp / pair.closed_form_center_field_per_amp() - 1) < 1e-6
+    reference = _biot_savart_center(pair.radius, pair.turns, spacing=0.09)
+    # magpylib and the closed form against the element sum: measured 1e-15
+    assert abs(pair.center_field_per_amp / reference - 1) < 1e-12
+    assert abs(pair.closed_form_center_field_per_amp() / reference - 1) < 1e-12
 
 
 @pytest.mark.parametrize("axis", ["x", "y"])

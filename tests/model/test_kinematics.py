@@ -113,7 +113,7 @@ def test_straight_rod_closed_form():
 @pytest.mark.parametrize("k", [1e2, 1e3, 1e4])
 def test_stiff_chain_converges_to_rigid_rod(k):
     # convergence: N elastic links with stiffness k -> rigid rod of length N L with moment
-    # N mu, rotating about its centre at w = N mu B sin / (xi_n (N L)^3 / 12); error ~ 1/k
+    # N mu, rotating about its centre at w = N mu B sin / (xi_n (N L)^3 / 12)
     n, L, mu, B = 6, 1.0, 1.0, 1.0
     sw = Swimmer(lengths=np.full(n, L), volumes=1.0, magnetization=mu, m_t=1.0, m_n=0.0,
                  xi_t=0.5, xi_n=1.0, stiffness=k)
@@ -129,7 +129,10 @@ def test_stiff_chain_converges_to_rigid_rod(k):
                   method=Scipy("Radau", rtol=1e-9, atol=1e-12), save_at=[0.0, 20.0 / k])
     qd = rhs(tr.theta[-1], [0.0, B], sw)
     rel = np.abs(qd[2:] - w_rigid).max() / w_rigid
-    assert rel < 30.0 / k
+    # measured rel * k^2 = 28.42, 28.49, 28.50 at k = 1e2, 1e3, 1e4: the deviation from the
+    # rigid rate is second order in the compliance 1/k (a first-order error, or a rate that
+    # does not converge, fails this at every k)
+    assert rel < 35.0 / k**2
 
 
 def test_batched_parameters_and_configurations_broadcast():

@@ -34,8 +34,9 @@ def test_steady_speed_matches_an_independent_simulation(character):
 
 def test_contraction_is_the_papers_floquet_multiplier(character):
     """The stroboscopic map contracts by the dominant Floquet multiplier, 0.0603 in the paper
-    (our Mn_1 = 0.1 is inferred; the fitted value is 0.0986, so allow 5 %)."""
-    assert character.multiplier == pytest.approx(PAPER.floquet_multipliers[0], rel=0.05)
+    (our Mn_1 = 0.1 is the red-loop fit, 0.09966 (magswim.design.paper_fit), rounded; at 0.1 the
+    multiplier is 0.0598: allow the 2 % the reproduction report states for it)."""
+    assert character.multiplier == pytest.approx(PAPER.floquet_multipliers[0], rel=0.02)
     assert character.startup_periods <= 8
     assert character.transient_residual < 1e-9  # offsets read after settle_periods
 

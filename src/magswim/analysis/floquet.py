@@ -15,6 +15,22 @@ the variational equations integrated with an exact (complex-step) Jacobian
 Algorithms for Chaotic Systems*, Springer 1989, ch. 5; the approach the paper cites as Granados,
 "Notes on Floquet theory", 2016).
 
+Resolution of the multipliers
+-----------------------------
+The integrator controls each entry of the monodromy ``Phi`` to ``atol + rtol |Phi_ij|`` and the
+eigen-solve adds round-off of order ``eps ||Phi||``, so an eigenvalue of modulus below
+
+    resolution = atol + max(rtol, 64 eps) ||Phi||_2
+
+is not resolved by the eigenvalues of ``Phi`` (for a strongly contracting orbit the small
+multiplier of the computed ``Phi`` is round-off: it can come out as 0, or negative). Liouville's
+formula ``prod mu = det Phi = exp(int_t0^{t0+T} tr Df dt)`` recovers it: the integral
+(``log_det``) is a state of the same integration, accurate to the relative tolerance *in the
+exponent*, so when exactly one multiplier is below the resolution it is replaced by
+``exp(log_det) / prod(others)`` (flagged in ``from_liouville``); when several are, only their
+product is known and they are flagged as not resolved (``resolved``), to be shown as upper
+bounds.
+
 Everything is batched: :func:`floquet_batch` solves B (swimmer, field) pairs at once in compiled
 parallel code; :func:`floquet` is the single-point front end.
 """
@@ -121,6 +137,11 @@ class FloquetResult:
     displacement : (2,) array [m]
         Displacement of the reference point (free end of link 1) over one period on the orbit.
     harmonics : Harmonics or None
+    resolution : float
+        Modulus below which an eigenvalue of ``monodromy`` is not resolved (module docstring).
+    from_liouville : (N,) bool array
+        The multiplier was below ``resolution`` and comes from Liouville's formula,
+        ``exp(log_det) / prod(others)``.
     """
 
     theta: np.ndarray
@@ -138,6 +159,14 @@ class FloquetResult:
     displacement: np.ndarray
     harmonics: Harmonics | None = None
     info: dict = field(default_factory=dict)
+    resolution: float = math.nan
+    from_liouville: np.ndarray | None = None
+
+    @property
+    def resolved(self) -> np.ndarray:
+        """``(N,)`` bool: the multiplier is known (an eigenvalue above ``resolution``, or the one
+        recovered from Liouville's formula); False marks an upper bound ``|mu| < resolution``."""
+        return _resolved(self.multipliers, self.resolution, self.from_liouville)
 
     @property
     def exponents(self) -> np.ndarray:
@@ -175,7 +204,25 @@ class FloquetResult:
             "mean_velocity": np.asarray(self.mean_velocity).tolist(),
             "harmonics": self.harmonics.to_dict() if self.harmonics is not None else None,
             "info": dict(self.info),
+            "resolution": float(self.resolution),
+            "from_liouville": _flags(self.from_liouville, mu.shape).tolist(),
+            "resolved": self.resolved.tolist(),
         }
+
+
+def _flags(flags, shape) -> np.ndarray:
+    return np.zeros(shape, dtype=bool) if flags is None else np.asarray(flags, dtype=bool)
+
+
+def _resolved(mu, resolution, from_liouville) -> np.ndarray:
+    m = np.abs(np.asarray(mu, dtype=complex))
+    lio = _flags(from_liouville, m.shape)
+    res = np.asarray(resolution, dtype=float)
+    if res.ndim:
+        res = res[..., None]
+    with np.errstate(invalid="ignore"):
+        above = np.where(np.isnan(res), True, m >= res)
+    return np.isfinite(m) & (above | lio)
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,7 +233,9 @@ class FloquetBatch:
     ``multipliers (B, N)`` complex, ``classification`` list of B str, ``stable``, ``converged``
     ``(B,)`` bool, ``residual (B,)``, ``iterations (B,)``, ``log_det (B,)``, ``displacement
     (B, 2)`` [m], ``amplitude, phase, offset, distortion (B, N)`` (NaN where not computed),
-    ``rotation (B, N)`` mean winding per period observed over the transient (NaN without one).
+    ``rotation (B, N)`` mean winding per period observed over the transient (NaN without one),
+    ``resolution (B,)`` and ``from_liouville (B, N)`` (see :class:`FloquetResult` and the module
+    docstring).
     """
 
     theta: np.ndarray
@@ -207,6 +256,8 @@ class FloquetBatch:
     offset: np.ndarray
     distortion: np.ndarray
     rotation: np.ndarray
+    resolution: np.ndarray | None = None
+    from_liouville: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.theta.shape[0])
@@ -214,6 +265,12 @@ class FloquetBatch:
     @property
     def spectral_radius(self) -> np.ndarray:
         return np.max(np.abs(self.multipliers), axis=-1)
+
+    @property
+    def resolved(self) -> np.ndarray:
+        """``(B, N)`` bool (see :attr:`FloquetResult.resolved`)."""
+        res = np.full(len(self), np.nan) if self.resolution is None else self.resolution
+        return _resolved(self.multipliers, res, self.from_liouville)
 
     def __getitem__(self, i: int) -> FloquetResult:
         h = None
@@ -228,6 +285,8 @@ class FloquetBatch:
             residual=float(self.residual[i]), iterations=int(self.iterations[i]),
             log_det=float(self.log_det[i]), displacement=self.displacement[i], harmonics=h,
             info={"rotation": self.rotation[i].tolist()},
+            resolution=math.nan if self.resolution is None else float(self.resolution[i]),
+            from_liouville=None if self.from_liouville is None else self.from_liouville[i],
         )
 
     def to_dict(self) -> dict:
@@ -236,8 +295,12 @@ class FloquetBatch:
             "theta", "winding", "period", "monodromy", "stable", "converged", "residual",
             "iterations", "log_det", "displacement", "amplitude", "phase", "offset",
             "distortion", "rotation")}
+        res = np.full(len(self), np.nan) if self.resolution is None else self.resolution
         out.update(t0=float(self.t0), classification=list(self.classification),
-                   multipliers_real=mu.real.tolist(), multipliers_imag=mu.imag.tolist())
+                   multipliers_real=mu.real.tolist(), multipliers_imag=mu.imag.tolist(),
+                   resolution=np.asarray(res, dtype=float).tolist(),
+                   from_liouville=_flags(self.from_liouville, mu.shape).tolist(),
+                   resolved=self.resolved.tolist())
         return out
 
 
@@ -336,6 +399,37 @@ def _validate_common(t0, rtol, atol):
     require_range("rtol", rtol, gt=0.0, lt=1.0)
     require_range("atol", atol, gt=0.0)
     return t0
+
+
+def _liouville(mu: np.ndarray, mono: np.ndarray, log_det: np.ndarray, rtol: float,
+               atol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Resolution of the eigenvalues of each monodromy and the small multiplier from Liouville's
+    formula (module docstring). Returns ``(multipliers, resolution (B,), from_liouville (B, N))``;
+    the multipliers are not re-sorted."""
+    B, N = mu.shape
+    mu = mu.copy()
+    res = np.full(B, np.nan)
+    lio = np.zeros((B, N), dtype=bool)
+    ok = np.all(np.isfinite(mono), axis=(1, 2)) & np.isfinite(log_det) & np.all(
+        np.isfinite(mu), axis=1)
+    if not np.any(ok):
+        return mu, res, lio
+    norm = np.linalg.norm(mono[ok], ord=2, axis=(1, 2))
+    res[ok] = atol + max(rtol, 64.0 * np.finfo(float).eps) * norm
+    for b in np.nonzero(ok)[0]:
+        below = np.abs(mu[b]) < res[b]
+        if int(below.sum()) != 1:
+            continue
+        j = int(np.argmax(below))
+        # the others are resolved; complex ones come in conjugate pairs of equal modulus (a
+        # pair is never split by the threshold), so their product is real
+        others = complex(np.prod(np.delete(mu[b], j))).real
+        det = math.exp(float(log_det[b])) if log_det[b] > -745.0 else 0.0
+        if others == 0.0 or det == 0.0:
+            continue
+        mu[b, j] = det / others
+        lio[b, j] = True
+    return mu, res, lio
 
 
 # ---------------------------------------------------------------------------- the map
@@ -552,8 +646,11 @@ def floquet_batch(
     wrapped = wrap_angle(th)
     mu = np.linalg.eigvals(np.where(np.isfinite(mono), mono, 0.0)).astype(complex)
     mu[~np.all(np.isfinite(mono), axis=(1, 2))] = np.nan
+    # multipliers below the integrator's resolution: from Liouville's formula (module docstring)
+    mu, resolution, from_liouville = _liouville(mu, mono, logdet, rtol, atol)
     order = np.argsort(-np.abs(np.nan_to_num(mu, nan=-1.0)), axis=1)
     mu = np.take_along_axis(mu, order, axis=1)
+    from_liouville = np.take_along_axis(from_liouville, order, axis=1)
     cls = [classify_multipliers(m) if c else "not converged" for m, c in zip(mu, converged,
                                                                                 strict=True)]
     stable = converged & (np.nan_to_num(np.max(np.abs(mu), axis=1), nan=np.inf) < 1.0)
@@ -576,7 +673,8 @@ def floquet_batch(
         theta=wrapped, winding=k.astype(np.int64), t0=t0, period=T.copy(), monodromy=mono,
         multipliers=mu, classification=cls, stable=stable, converged=converged,
         residual=residual, iterations=iters, log_det=logdet, displacement=disp, amplitude=amp,
-        phase=ph, offset=off, distortion=dist, rotation=rotation,
+        phase=ph, offset=off, distortion=dist, rotation=rotation, resolution=resolution,
+        from_liouville=from_liouville,
     )
 
 

@@ -103,6 +103,25 @@ class StabilityScan:
     def stable(self) -> np.ndarray:
         return self.result.stable
 
+    @property
+    def resolution(self) -> np.ndarray:
+        """``(M,)``: modulus below which an eigenvalue of the monodromy is not resolved by the
+        integrator (:mod:`magswim.analysis.floquet`); plot multipliers clipped at it."""
+        res = self.result.resolution
+        return np.full(len(self.values), np.nan) if res is None else np.asarray(res)
+
+    @property
+    def resolved(self) -> np.ndarray:
+        """``(M, N)`` bool: False where ``|mu|`` is only known to be below :attr:`resolution`."""
+        return self.result.resolved
+
+    @property
+    def from_liouville(self) -> np.ndarray:
+        """``(M, N)`` bool: the multiplier comes from Liouville's formula ``exp(int tr Df dt) /
+        prod(others)`` (below the resolution of the eigenvalues)."""
+        lio = self.result.from_liouville
+        return np.zeros(self.multipliers.shape, dtype=bool) if lio is None else lio
+
     def first(self, *kinds: str) -> Transition | None:
         """The first transition of one of ``kinds`` (all kinds when none given)."""
         for t in self.transitions:
@@ -320,7 +339,10 @@ def multiplier_cells(magnetoviscous, magnetization_ratio, *, drag_ratio: float =
     -------
     dict
         ``abs_mu (..., 2)``, ``spectral_radius``, ``converged``, ``stable`` and ``following``
-        (stable with the field's winding) of the input shape, and ``winding (..., 2)``.
+        (stable with the field's winding) of the input shape, ``winding (..., 2)``,
+        ``resolution`` (the modulus below which an eigenvalue is not resolved) and ``resolved
+        (..., 2)`` (False: ``abs_mu`` is only an upper bound; multipliers below the resolution
+        come from Liouville's formula where one alone is, see :mod:`magswim.analysis.floquet`).
     """
     if field not in ("classic", "rotating"):
         raise ValueError(f"field must be 'classic' or 'rotating', got {field!r}")
@@ -340,6 +362,8 @@ def multiplier_cells(magnetoviscous, magnetization_ratio, *, drag_ratio: float =
         "stable": res.stable.reshape(shape),
         "following": follow.reshape(shape),
         "winding": res.winding.reshape(*shape, -1),
+        "resolution": np.asarray(res.resolution, dtype=float).reshape(shape),
+        "resolved": res.resolved.reshape(*shape, -1),
     }
 
 

@@ -2,11 +2,13 @@
 with refinement), frequency / amplitude response, and selectivity between two swimmers."""
 
 from .magnetization import (
-    PAPER_CHOICE,
+    PAPER_RATIO,
     MagnetizationSweep,
     Optimum,
     feasible,
     magnetization_cells,
+    paper_choice,
+    paper_fit,
     refine_optimum,
     steady_displacement,
     sweep_magnetizations,
@@ -21,7 +23,7 @@ from .response import (
 )
 
 __all__ = [
-    "PAPER_CHOICE",
+    "PAPER_RATIO",
     "MagnetizationSweep",
     "Optimum",
     "ResponseCurve",
@@ -30,9 +32,18 @@ __all__ = [
     "feasible",
     "frequency_response",
     "magnetization_cells",
+    "paper_choice",
+    "paper_fit",
     "refine_optimum",
     "rotating",
     "selectivity",
     "steady_displacement",
     "sweep_magnetizations",
 ]
+
+
+def __getattr__(name: str):
+    # PAPER_CHOICE = (Mn_1, 2 Mn_1) is computed (our red-loop fit) on first access, not pasted
+    if name == "PAPER_CHOICE":
+        return paper_choice()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -10,7 +10,14 @@ i.e. the paper's ``m_t^i`` measured in units of ``xi_n1 L_1^3 omega / (V h B0)``
 viscous torque at the forcing frequency). The swimmer is otherwise the paper's: equal links,
 ``xi_t / xi_n = 1/2``, ``m_n = 0``, passive joint, driven by ``(1, sin t)`` in units of ``B0`` and
 ``1/omega``. Displacements are in link lengths ``L_1`` per period. The paper's swimmer is
-``(c1, c2) = (Mn_1, 2 Mn_1)`` with ``Mn_1 ~ 0.1`` (:func:`magswim.analysis.paper.fit_red_loop`).
+``(c1, c2) = (Mn_1, 2 Mn_1)`` (:func:`paper_choice`), where the two numbers have different
+sources:
+
+* ``c2 / c1 = 2`` is **the paper's own value** (:data:`PAPER_RATIO`; Grover et al., section
+  "Optimal Swimmer": the fabrication limit on the magnetisation ratio, at which the optimum sits);
+* ``Mn_1`` is **ours**: the paper does not state the magnetisation, the viscosity or the link
+  thickness, so ``c1 = Mn_1`` is fitted to the paper's red loop by
+  :func:`magswim.analysis.paper.fit_red_loop` (computed on first use and cached, never pasted).
 
 The objective is the *steady* per-cycle displacement along ``X_w``, ``|x(t + T) - x(t)|`` on the
 attracting periodic orbit, estimated in the brute-force sweep by the last of ``periods`` simulated
@@ -26,6 +33,7 @@ constraint is ``1/r <= c2 / c1 <= r`` with ``r = max_ratio = 2``.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -46,12 +54,40 @@ __all__ = [
     "refine_optimum",
     "steady_displacement",
     "magnetization_cells",
-    "PAPER_CHOICE",
+    "PAPER_RATIO",
+    "paper_choice",
+    "paper_fit",
 ]
 
 TWO_PI = 2.0 * math.pi
-#: the paper's swimmer in this normalisation (Mn_1 from the red-loop fit, c2 / c1 = 2)
-PAPER_CHOICE = (0.0997, 0.1993)
+#: ``c2 / c1`` of the paper's swimmer: the paper's own value (Grover et al., section "Optimal
+#: Swimmer": the fabrication limit, chosen because ``|dx|`` keeps growing with the ratio)
+PAPER_RATIO = 2.0
+
+
+@functools.lru_cache(maxsize=1)
+def paper_fit():
+    """Our fit of ``Mn_1`` to the paper's red loop at the paper's ``c2 / c1 =``
+    :data:`PAPER_RATIO` (:func:`magswim.analysis.paper.fit_red_loop` with its defaults; computed
+    once per process and cached). Returns the :class:`~magswim.analysis.paper.LoopFit`."""
+    from ..analysis.paper import fit_red_loop
+
+    return fit_red_loop(magnetization_ratio=PAPER_RATIO)
+
+
+def paper_choice() -> tuple[float, float]:
+    """``(c1, c2)`` of the paper's swimmer in this normalisation (module docstring):
+    ``c1 = Mn_1`` from :func:`paper_fit` (ours, fitted; the paper does not state it) and
+    ``c2 = PAPER_RATIO * c1`` (the paper's ratio)."""
+    c1 = float(paper_fit().magnetoviscous)
+    return c1, PAPER_RATIO * c1
+
+
+def __getattr__(name: str):
+    # ``PAPER_CHOICE`` (the former pasted constant) is now computed on first access
+    if name == "PAPER_CHOICE":
+        return paper_choice()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _swimmers(c1, c2, drag_ratio: float) -> Swimmer:
@@ -199,7 +235,8 @@ class MagnetizationSweep:
     optimum : Optimum or None
         Local refinement from ``best_grid``.
     paper : dict
-        ``c1, c2, dx`` at the paper's choice (:data:`PAPER_CHOICE`).
+        ``c1, c2, dx`` at the paper's choice (:func:`paper_choice`: ``c2 / c1 = 2`` the paper's,
+        ``c1 = Mn_1`` our fit to its red loop).
     periods : int
     drag_ratio : float
     """
@@ -376,7 +413,7 @@ def sweep_magnetizations(
         hi = 2.0 * max(c1.max(), c2.max())
         opt = refine_optimum(bc1, bc2, max_ratio=r, bounds=((lo, hi), (lo, hi)),
                              drag_ratio=drag_ratio)
-    pc1, pc2 = PAPER_CHOICE
+    pc1, pc2 = paper_choice()
     pd = float(steady_displacement(pc1, pc2, drag_ratio=drag_ratio)[0])
     return MagnetizationSweep(
         c1=c1, c2=c2, dx=out["dx"], dy=out["dy"], residual=out["residual"],

@@ -101,29 +101,84 @@ def plot_basins(result, ax=None):
     return fig
 
 
+#: axis labels in the paper's notation for the scanned / continued parameters
+PARAMETER_LABELS = {
+    "magnetoviscous": r"$Mn_1$, magneto-viscous number of link 1 [-]",
+    "Mn": r"$Mn$, magneto-viscous number [-]",
+    "Mn_1": r"$Mn_1$, magneto-viscous number of link 1 [-]",
+    "frequency": r"frequency $\omega / 2\pi$ [Hz]",
+    "magnetization_ratio": r"$c_2 / c_1$ [-]",
+    "omega": r"$\omega$ [rad/s]",
+    "b0": r"$B_0$ [T]",
+}
+
+# one marker per link / multiplier, so that equal curves stay visible on top of each other
+_MARKERS = ("o", "s", "^", "D", "v", "P")
+
+
+def _parameter_label(parameter: str, units: str) -> str:
+    if parameter in PARAMETER_LABELS:
+        return PARAMETER_LABELS[parameter]
+    return f"{parameter} [{units}]" if units else parameter
+
+
 def plot_stability_scan(scan, ax=None, logx: bool = False):
-    """Moduli of the multipliers along the scanned parameter, with the transitions marked."""
+    """Moduli of the multipliers along the scanned parameter, with the transitions marked.
+
+    Multipliers below the integrator's resolution (:attr:`StabilityScan.resolution`, the shaded
+    band) are not eigenvalues one can read: the one recovered from Liouville's formula is drawn
+    with a white diamond, and those only known to be below the resolution are drawn *at* the
+    resolution as downward triangles (upper bounds), never as data.
+    """
     fig, ax = _ax(ax)
+    v = np.asarray(scan.values, dtype=float)
     mu = np.abs(scan.multipliers)
-    for k in range(mu.shape[1]):
-        ax.semilogy(scan.values, np.where(mu[:, k] > 0, mu[:, k], np.nan), ".-", lw=1,
-                    label=f"|mu_{k + 1}|")
+    res = np.asarray(scan.resolution, dtype=float)
+    ok = np.asarray(scan.resolved, dtype=bool)
+    lio = np.asarray(scan.from_liouville, dtype=bool)
+    n = mu.shape[1]
+    for k in range(n):
+        col = f"C{k}"
+        mk = _MARKERS[k % len(_MARKERS)]
+        known = ok[:, k] & (mu[:, k] > 0)
+        ax.semilogy(v, np.where(known, mu[:, k], np.nan), "-", marker=mk, ms=6 - 1.5 * (k > 0),
+                    mfc=col if k == 0 else "white", color=col, lw=1.2, zorder=3 + k,
+                    label=rf"$|\mu_{k + 1}|$")
+        if np.any(lio[:, k]):
+            ax.semilogy(v[lio[:, k]], mu[lio[:, k], k], "D", ms=4, mfc="white", mec="k",
+                        mew=0.8, ls="none", zorder=6,
+                        label=(rf"$|\mu_{k + 1}|$ from Liouville: "
+                               r"$e^{\int \mathrm{tr}\, Df\, dt} / \mu_1$")
+                        if n == 2 and k == 1 else rf"$|\mu_{k + 1}|$ from Liouville's formula")
+        bad = ~ok[:, k] & np.isfinite(res)
+        if np.any(bad):
+            # nested sizes: several multipliers below the resolution at one value stay visible
+            ax.semilogy(v[bad], res[bad], "v", ms=10 - 4 * min(k, 1), mfc="none", mec=col,
+                        mew=1.3, ls="none", zorder=6 + k,
+                        label=rf"$|\mu_{k + 1}|$ < resolution (drawn at it)")
+    if np.any(np.isfinite(res)):
+        lo = min(np.nanmin(res), np.nanmin(np.where(ok & (mu > 0), mu, np.nan), initial=np.inf))
+        floor = 10 ** np.floor(np.log10(lo) - 0.5)
+        ax.fill_between(v, floor, res, color="0.88", zorder=1, lw=0,
+                        label="below the integrator's resolution")
+        ax.set_ylim(bottom=floor)
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     for t in scan.transitions:
         ax.axvline(t.estimate, color="r", lw=0.8, ls="--")
         ax.text(t.estimate, 1.2, t.kind, rotation=90, fontsize=7, color="r", va="bottom")
     if logx:
         ax.set_xscale("log")
-    ax.set_xlabel(f"{scan.parameter} [{scan.units}]" if scan.units else scan.parameter)
-    ax.set_ylabel("Floquet multiplier modulus")
-    ax.legend(fontsize=8)
+    ax.set_xlabel(_parameter_label(scan.parameter, scan.units))
+    ax.set_ylabel(r"Floquet multiplier modulus $|\mu|$")
+    ax.legend(fontsize=7, loc="lower left")
     return fig
 
 
 def plot_branch(branch, axes=None):
     """A continued branch of periodic orbits: each link's angle at the section (top) and the
     largest multiplier modulus (bottom) against the parameter; stable parts solid, unstable
-    dashed, folds marked."""
+    dashed, folds marked. Links are told apart by marker and width as well as colour (equal links
+    share one angle: the first is drawn wide underneath, the others narrow on top)."""
     import matplotlib.pyplot as plt
 
     if axes is None:
@@ -132,10 +187,16 @@ def plot_branch(branch, axes=None):
     v = branch.values
     st = branch.stable
     rho = branch.spectral_radius
-    for k in range(branch.theta.shape[1]):
+    n = branch.theta.shape[1]
+    every = max(1, len(v) // 15)
+    for k in range(n):
         for mask, ls in ((st, "-"), (~st, "--")):
             axes[0].plot(v, np.where(mask, branch.theta[:, k], np.nan), ls, color=f"C{k}",
-                         label=f"theta_{k + 1}" if ls == "-" else None)
+                         lw=max(1.0, 3.6 - 2.2 * k), marker=_MARKERS[k % len(_MARKERS)],
+                         ms=max(3.0, 10.0 - 5.0 * k), mfc="none" if k == 0 else f"C{k}",
+                         mew=1.5 if k == 0 else 1.0,
+                         markevery=every, zorder=2 + k,
+                         label=rf"$\theta_{k + 1}$" if ls == "-" else None)
     for mask, ls, lab in ((st, "-", "stable"), (~st, "--", "unstable")):
         axes[1].semilogy(v, np.where(mask, rho, np.nan), ls, color="k", label=lab)
     axes[1].axhline(1.0, color="k", lw=0.8, ls=":")
@@ -145,9 +206,8 @@ def plot_branch(branch, axes=None):
         axes[1].text(f.value, 1.2, f"fold {f.value:.4g}", rotation=90, fontsize=7, color="r",
                      va="bottom")
     axes[0].set_ylabel("orbit angle at the section [rad]")
-    axes[1].set_ylabel("max |Floquet multiplier|")
-    lab = f"{branch.parameter} [{branch.units}]" if branch.units else branch.parameter
-    axes[1].set_xlabel(lab)
+    axes[1].set_ylabel(r"max $|\mu|$ (Floquet multiplier)")
+    axes[1].set_xlabel(_parameter_label(branch.parameter, branch.units))
     axes[0].legend(fontsize=8)
     axes[1].legend(fontsize=8)
     return fig
@@ -156,7 +216,7 @@ def plot_branch(branch, axes=None):
 def plot_design_heatmap(sweep, ax=None):
     """Heat map of the per-cycle ``|x|`` over ``(c1, c2)`` with the constraint, the optimum and
     the paper's choice."""
-    fig, ax = _ax(ax, (6, 5))
+    fig, ax = _ax(ax, (6, 6))
     c1, c2 = sweep.c1, sweep.c2
     im = ax.pcolormesh(c1, c2, np.abs(sweep.dx).T, shading="nearest", cmap="viridis")
     fig.colorbar(im, ax=ax, label=r"steady $|\Delta x|$ per cycle [$L_1$]")
@@ -167,19 +227,24 @@ def plot_design_heatmap(sweep, ax=None):
         ax.text(c1.max() / sweep.max_ratio * 0.8, c1.max() * 0.8, f"c2/c1 = {sweep.max_ratio:g}",
                 color="w", fontsize=8, rotation=0)
     g = sweep.best_grid
-    ax.plot(g.c1, g.c2, "ws", mfc="none", ms=8, label=f"grid best |dx|={abs(g.dx):.3f}")
+    ax.plot(g.c1, g.c2, "ws", mfc="none", ms=8,
+            label=rf"grid best ({g.c1:.3f}, {g.c2:.3f}): $|\Delta x|$ = {abs(g.dx):.3f} $L_1$")
     if sweep.optimum is not None:
         o = sweep.optimum
-        ax.plot(o.c1, o.c2, "r*", ms=12, label=f"optimum ({o.c1:.3f}, {o.c2:.3f}) "
-                                              f"|dx|={abs(o.dx):.3f}")
+        ax.plot(o.c1, o.c2, "r*", ms=12, label=rf"optimum ({o.c1:.3f}, {o.c2:.3f}): "
+                                              rf"$|\Delta x|$ = {abs(o.dx):.3f} $L_1$")
     p = sweep.paper
     ax.plot(p["c1"], p["c2"], "o", color="orange", ms=8,
-            label=f"paper ({p['c1']:.3f}, {p['c2']:.3f}) |dx|={abs(p['dx']):.3f}")
+            label=(f"paper's swimmer ({p['c1']:.3f}, {p['c2']:.3f}): $c_2/c_1$ = 2 (paper), "
+                   rf"$c_1$ fitted (ours); $|\Delta x|$ = {abs(p['dx']):.3f} $L_1$"))
     ax.set_xlim(c1.min(), c1.max())
     ax.set_ylim(c2.min(), c2.max())
-    ax.set_xlabel(r"$c_1 = Mn_{t,1}$")
-    ax.set_ylabel(r"$c_2 = Mn_{t,2}$")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.set_xlabel(r"$c_1 = Mn_{t,1}$, tangential magneto-viscous number of link 1 [-]")
+    ax.set_ylabel(r"$c_2 = Mn_{t,2}$ [-]")
+    # below the axes: inside, it would hide cells of the map
+    # (grey frame: the grid-best marker is white)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), facecolor="0.7",
+              framealpha=1.0)
     return fig
 
 

@@ -155,8 +155,10 @@ def plot_control(
         ax = axes[k]
         ax.plot(t, raw[:, k] * 1e3, color="0.6", lw=1.0,
                 label=r"raw $H^{-1}\dot\theta_d$ (clipped)")
+        how = ("principal value at the poles" if s.treatment == "pv"
+               else "interpolated over the poles")
         ax.plot(t, uf[:, k] * 1e3, color="tab:blue", lw=1.8,
-                label=f"filtered (k <= {s.cutoff:g}, {s.treatment})")
+                label=rf"treated: harmonics $k \leq$ {s.cutoff:g} ({how})")
         for c in s.crossings:
             ax.axvline(c.t, color="tab:red", lw=0.8, ls=":")
         ax.set_ylabel(f"${name}$ [mT]")
@@ -166,15 +168,25 @@ def plot_control(
     un = s.u_normalized()
     fit = s.classic
     ph = s.omega * t + fit.phase
-    ax.plot(t, un[:, 0], color="tab:blue", label=r"$B_x$ normalised")
-    ax.plot(t, un[:, 1], color="tab:orange", label=r"$B_y$ normalised")
-    ax.plot(t, np.full_like(t, fit.scale), color="tab:blue", ls="--", lw=1.0)
-    ax.plot(t, fit.scale * np.sin(ph), color="tab:orange", ls="--", lw=1.0,
-            label=f"classic fit (distance {fit.distance:.2g})")
+    # the treated input and its classic fit can coincide (the red loop: distance ~1e-8): the
+    # treated series is drawn wide and pale, the fit narrow, dashed and with markers on top
+    ax.plot(t, un[:, 0], color="tab:blue", lw=3.5, alpha=0.45, zorder=2,
+            label=r"$B_x$ treated, normalised")
+    ax.plot(t, un[:, 1], color="tab:orange", lw=3.5, alpha=0.45, zorder=2,
+            label=r"$B_y$ treated, normalised")
+    every = max(1, len(t) // 24)
+    ax.plot(t, np.full_like(t, fit.scale), color="navy", ls="--", lw=1.0, marker="o", ms=3,
+            markevery=every, zorder=3, label=rf"fit $a$ = {fit.scale:.3g}")
+    ax.plot(t, fit.scale * np.sin(ph), color="darkred", ls="--", lw=1.0, marker="s", ms=3,
+            markevery=(every // 2, every), zorder=3,
+            label=rf"fit $a \sin(\omega t + \varphi)$, $\varphi$ = {fit.phase:.3f} rad "
+                  f"(distance {fit.distance:.2g})")
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("normalised")
-    ax.legend(fontsize=7, loc="upper right")
-    fig.suptitle(f"control for loop '{s.loop.label}': {len(s.crossings)} singular crossing(s)")
+    ax.set_ylabel("normalised [-]")
+    ax.legend(fontsize=7, loc="lower left", ncol=2)
+    fig.suptitle(rf"control for loop '{s.loop.label}': $u = H^{{-1}}\dot\theta_d$ (eq. 13), "
+                 rf"{len(s.crossings)} singular crossing(s) (dotted); fit $a(1, \sin(\omega t + "
+                 r"\varphi))$")
     return fig
 
 
@@ -192,27 +204,40 @@ def plot_loop_report(report, figsize: tuple[float, float] = (11.0, 4.5)) -> Figu
     sim = report.displacement.simulation
     runs = []
     if sim is not None:
-        runs.append(("inverted control", sim.q, "tab:red"))
-    for run, col in ((report.treated, "tab:blue"), (report.classic, "tab:green")):
+        runs.append((r"inverted control $u = H^{-1}\dot\theta_d$", sim.q, "tab:red", "-"))
+    for run, col, ls in ((report.treated, "tab:blue", "--"), (report.classic, "tab:green", "-.")):
         if run is not None:
-            runs.append((run.label, run.trajectory.q, col))
-    for label, q, col in runs:
-        ax1.plot(q[:, 0] / L1, q[:, 1] / L1, color=col, lw=1.2, label=label)
-        ax2.plot(q[:, 2], q[:, 3], color=col, lw=0.8, alpha=0.8)
+            runs.append((f"{run.label} input", run.trajectory.q, col, ls))
     pts = report.loop.samples(400)
     closed = np.vstack([pts, pts[:1]])
-    ax2.plot(closed[:, 0], closed[:, 1], color="k", lw=2.0, ls="--", label="desired loop")
+    # the runs can coincide (the orbit under the inverted control lies on the desired loop; the
+    # treated and the classic inputs of the red loop are the same field to 1e-8): each run is
+    # drawn narrower than the one before and on top of it (the first wide and pale), and the
+    # desired loop narrow and dashed on top of all, so that every curve stays visible
+    n = len(runs)
+    for k, (label, q, col, ls) in enumerate(runs):
+        last = k == n - 1 and n > 1
+        lw = 1.3 if last else 5.0 - 2.0 * k
+        alpha = 1.0 if last else 0.4
+        ax1.plot(q[:, 0] / L1, q[:, 1] / L1, color=col, lw=lw * 0.8, alpha=alpha,
+                 ls=ls if last else "-", zorder=2 + k, solid_capstyle="round", label=label)
+        ax2.plot(q[:, 2], q[:, 3], color=col, lw=lw, alpha=alpha, ls="-", zorder=2 + k,
+                 solid_capstyle="round", label=f"orbit, {label}")
+    ax2.plot(closed[:, 0], closed[:, 1], color="k", lw=1.0, ls="--", label="desired loop",
+             zorder=10)
     ax1.set_xlabel(r"$x / L_1$")
     ax1.set_ylabel(r"$y / L_1$")
+    ax1.set_title("path of the free end of link 1", fontsize=9)
     ax1.set_aspect("equal", adjustable="datalim")
     ax1.legend(fontsize=7)
     ax2.set_xlabel(r"$\theta_1$ [rad]")
     ax2.set_ylabel(r"$\theta_2$ [rad]")
+    ax2.set_title(r"orbits in $(\theta_1, \theta_2)$", fontsize=9)
     ax2.legend(fontsize=7)
     d = report.stokes_per_cycle / L1
-    fig.suptitle(f"loop '{report.name}': Stokes {d[0]:.4g}, {d[1]:.2g} L1 per cycle")
+    fig.suptitle(f"loop '{report.name}': Stokes displacement per cycle "
+                 rf"$\Delta x$ = {d[0]:.4g} $L_1$, $\Delta y$ = {d[1]:.2g} $L_1$")
     return fig
-
 
 
 def plot_body_frame_curl(body: BodyFrameCurl, figsize: tuple[float, float] = (7.0, 4.0)) -> Figure:

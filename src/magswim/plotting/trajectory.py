@@ -27,13 +27,15 @@ def _draw_swimmer(ax, pts_mm, alpha=1.0, lw=3.0):
 
 
 def plot_path(traj: Trajectory, snapshots: int = 8, title: str | None = None,
-              show_field: bool = True):
+              show_field: bool = True, columns: int | None = None):
     """Path of the swimmer and snapshots of its shape.
 
     Top panel: the paths of the free end of link 1 and of the centroid (true positions).
-    Bottom panel: ``snapshots`` outlines at evenly spaced times, at their true ``x`` but
-    staggered in ``y`` (one row per snapshot, labelled with its time) so that the strokes do not
-    overlap; an arrow at each row shows the field direction at that instant.
+    Bottom panel: ``snapshots`` outlines at evenly spaced times, each in its own cell of a grid
+    (``columns`` per row) centred on the swimmer's centroid at that instant, so that the swimmer
+    fills its cell whatever the distance travelled; each cell is labelled with its time and the
+    centroid's true position, a scale bar gives the length, and an arrow shows the field
+    direction at that instant.
 
     Parameters
     ----------
@@ -41,8 +43,11 @@ def plot_path(traj: Trajectory, snapshots: int = 8, title: str | None = None,
     snapshots : int
         Number of swimmer outlines drawn.
     title : str, optional
+        Title of the top panel (default: the field's label and the time span).
     show_field : bool
         Draw the field direction at the snapshots.
+    columns : int, optional
+        Snapshots per row (default: 4, or fewer snapshots).
 
     Returns
     -------
@@ -50,12 +55,18 @@ def plot_path(traj: Trajectory, snapshots: int = 8, title: str | None = None,
     """
     pts = traj.points() * 1e3
     cen = traj.centroid() * 1e3
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7.5, 8.0), constrained_layout=True,
-                                  gridspec_kw={"height_ratios": [1, 1.4]})
+    n_snap = max(1, int(snapshots))
+    ncol = max(1, min(n_snap, 4 if columns is None else int(columns)))
+    nrow = -(-n_snap // ncol)
+    length = float(traj.swimmer.total_length) * 1e3
+    cell_w, cell_h = 1.3 * length, 1.4 * length
+    fig, (ax, ax2) = plt.subplots(
+        2, 1, figsize=(7.5, 4.2 + 1.9 * nrow), constrained_layout=True,
+        gridspec_kw={"height_ratios": [4.2, 1.9 * nrow]})
     ax.plot(pts[:, 0, 0], pts[:, 0, 1], "-", color="0.6", lw=1.0, label="free end of link 1")
     ax.plot(cen[:, 0], cen[:, 1], "-", color="k", lw=1.5, label="centroid")
-    ax.plot(cen[0, 0], cen[0, 1], "o", color="tab:green", label="start")
-    ax.plot(cen[-1, 0], cen[-1, 1], "s", color="tab:red", label="end")
+    ax.plot(cen[0, 0], cen[0, 1], "o", color="tab:green", label="start", zorder=4)
+    ax.plot(cen[-1, 0], cen[-1, 1], "s", color="tab:red", label="end", zorder=4)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
@@ -63,52 +74,69 @@ def plot_path(traj: Trajectory, snapshots: int = 8, title: str | None = None,
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title or f"{traj.field.label}, t = {traj.t[0]:.3g}..{traj.t[-1]:.3g} s",
                  fontsize=9)
-    idx = np.linspace(0, len(traj.t) - 1, max(1, snapshots)).astype(int)
-    length = float(traj.swimmer.total_length) * 1e3
-    gap = 1.1 * length
-    for row, i in enumerate(idx):
-        off = np.array([0.0, -row * gap])
-        shape = pts[i] - cen[i] * np.array([0.0, 1.0]) + off
+    idx = np.linspace(0, len(traj.t) - 1, n_snap).astype(int)
+    for k, i in enumerate(idx):
+        row, col = divmod(k, ncol)
+        c0 = np.array([(col + 0.5) * cell_w, -(row + 0.57) * cell_h])
+        shape = pts[i] - cen[i] + c0
         _draw_swimmer(ax2, shape)
-        ax2.text(shape[:, 0].min() - 0.1 * length, off[1], f"t = {traj.t[i]:.2f} s",
-                 ha="right", va="center", fontsize=8)
+        ax2.plot(shape[0, 0], shape[0, 1], "o", ms=3.5, mfc="white", mec="k", zorder=4)
+        ax2.text(col * cell_w + 0.03 * cell_w, -row * cell_h - 0.03 * cell_h,
+                 f"t = {traj.t[i]:.2f} s\ncentroid ({cen[i, 0]:.1f}, {cen[i, 1]:.1f}) mm",
+                 ha="left", va="top", fontsize=6.5, zorder=1)
         if show_field:
             b = traj.u[i]
             nb = np.hypot(*b)
             if nb > 0:
-                d = 0.3 * length * b / nb
-                x0 = shape[:, 0].max() + 0.2 * length
-                ax2.annotate("", xy=(x0 + d[0], off[1] + d[1]), xytext=(x0, off[1]),
-                             arrowprops={"arrowstyle": "->", "color": "tab:orange"})
-    xs = pts[idx, :, 0]
-    ax2.set_xlim(xs.min() - 1.3 * length, xs.max() + 0.7 * length)
-    ax2.set_ylim(-(len(idx) - 0.4) * gap, 0.6 * gap)
+                d = 0.18 * length * b / nb
+                x0 = c0 + np.array([0.3 * cell_w, -0.3 * cell_h])
+                ax2.annotate("", xy=(x0[0] + d[0], x0[1] + d[1]), xytext=(x0[0], x0[1]),
+                             arrowprops={"arrowstyle": "->", "color": "tab:orange", "lw": 1.5})
+    for r in range(1, nrow):
+        ax2.axhline(-r * cell_h, color="0.8", lw=0.6)
+    for c in range(1, ncol):
+        ax2.axvline(c * cell_w, color="0.8", lw=0.6)
+    # scale bar: one link length
+    L1 = float(traj.swimmer.lengths[0]) * 1e3
+    y_bar = -nrow * cell_h + 0.06 * cell_h
+    ax2.plot([0.04 * cell_w, 0.04 * cell_w + L1], [y_bar, y_bar], "k-", lw=2)
+    ax2.text(0.04 * cell_w + 0.5 * L1, y_bar + 0.02 * cell_h, f"{L1:g} mm", ha="center",
+             va="bottom", fontsize=7)
+    ax2.set_xlim(0, ncol * cell_w)
+    ax2.set_ylim(-nrow * cell_h, 0)
     ax2.set_aspect("equal", adjustable="box")
-    ax2.set_xlabel("x [mm] (true position)")
+    ax2.set_xticks([])
     ax2.set_yticks([])
-    ax2.set_title("snapshots (rows staggered in y; orange: field direction)", fontsize=9)
-    ax2.grid(alpha=0.3, axis="x")
+    names = ("blue", "red", "green", "purple", "orange", "brown")
+    links = ", ".join(f"link {i + 1} {names[i]}" for i in range(traj.swimmer.n_links)) \
+        if traj.swimmer.n_links <= 3 else "links in order"
+    ax2.set_title(f"snapshots, each centred on the swimmer's centroid\n({links}; white dot: free "
+                  "end of link 1; orange arrow: field direction)", fontsize=9)
     return fig
 
 
-def plot_states(traj: Trajectory):
+def plot_states(traj: Trajectory, title: str | None = None):
     """Angles, position and field against time (three stacked panels). Returns a Figure."""
     fig, axs = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True, constrained_layout=True)
+    styles = ("-", "--", "-.", ":")
     for i in range(traj.swimmer.n_links):
-        axs[0].plot(traj.t, traj.theta[:, i], label=f"theta{i + 1}")
+        axs[0].plot(traj.t, traj.theta[:, i], styles[i % len(styles)],
+                    label=rf"$\theta_{{{i + 1}}}$")
     axs[0].set_ylabel("angle [rad]")
-    axs[0].legend(fontsize=8, ncol=min(4, traj.swimmer.n_links))
-    axs[1].plot(traj.t, traj.q[:, 0] * 1e3, label="x")
-    axs[1].plot(traj.t, traj.q[:, 1] * 1e3, label="y")
+    axs[0].legend(fontsize=8, ncol=min(4, traj.swimmer.n_links), loc="upper right")
+    axs[1].plot(traj.t, traj.q[:, 0] * 1e3, "-", label="x (free end of link 1)")
+    axs[1].plot(traj.t, traj.q[:, 1] * 1e3, "--", label="y")
     axs[1].set_ylabel("position [mm]")
-    axs[1].legend(fontsize=8)
-    axs[2].plot(traj.t, traj.u[:, 0] * 1e3, label="Bx")
-    axs[2].plot(traj.t, traj.u[:, 1] * 1e3, label="By")
+    axs[1].legend(fontsize=8, loc="upper left")
+    axs[2].plot(traj.t, traj.u[:, 0] * 1e3, "-", label=r"$B_x$")
+    axs[2].plot(traj.t, traj.u[:, 1] * 1e3, "--", label=r"$B_y$")
     axs[2].set_ylabel("field [mT]")
     axs[2].set_xlabel("t [s]")
-    axs[2].legend(fontsize=8)
+    axs[2].legend(fontsize=8, loc="upper right")
     for ax in axs:
         ax.grid(alpha=0.3)
+    if title:
+        axs[0].set_title(title, fontsize=9)
     return fig
 
 
