@@ -8,14 +8,27 @@ before the replies to earlier packets), as from a real controller behind a USB a
 
 Timing is only ever asserted loosely (generous deadlines); the assertions are on logical
 quantities -- counters, events, states, the bytes the peer saw -- so the tests also pass on a
-saturated machine.
+saturated machine.  To keep them deterministic there (at least +-25 ms of scheduling jitter of
+either thread), the order of events a test relies on is never left to a short fixed delay:
+
+* a reply that must come after the link's retry waits for the retry packet (``Reply.after``),
+  a reply that must come after the command has returned waits for :meth:`RawPeer.release`;
+* the link's reply timeout :data:`T` is long (a prompt reply is never late by accident, and a
+  reply released by an event lands far inside the window it targets);
+* before a test relies on stale input being found by the link's next transaction it waits
+  until the bytes have reached the link's input queue (:meth:`RawPeer.settle`): a pty delivers
+  the bytes written to its master asynchronously (the kernel pushes them to the slave's line
+  discipline from a worker thread), so "the peer has written them" is not enough -- on a loaded
+  machine the push was measured to lag by up to ~30 ms.
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
 import select
 import struct
+import termios
 import threading
 import time
 import tty
@@ -40,9 +53,12 @@ from magswim.lab.roboclaw import (
 
 BAUD = 115200
 # The links' explicit reply timeout in these tests, seconds: generous, so that on a loaded
-# machine a prompt reply is never late by accident (the late ones are late on purpose).
-T = 0.08
-WRITE_COMMANDS = ("DUTY_M1", "DUTY_M2", "DUTY_M1M2", "SET_SERIAL_TIMEOUT")
+# machine a prompt reply is never late by accident (the late ones are late on purpose), and
+# long against scheduling jitter wherever a reply is placed relative to it: on a shared,
+# saturated machine one thread was measured to stall for over 100 ms now and then, far more
+# than the +-25 ms these tests are meant to stand.  Well below LATE_REPLY_WINDOW (1 s): a late
+# ACK here arrives at most about 2 T after its attempt.
+T = 0.3
 LIMITS = CoilLimits(max_duty=0.6, max_current=10.0)
 ZERO_BOTH = bytes.fromhex("80 22 00 00 00 00")
 
@@ -138,16 +154,48 @@ class RawPeer:
         """Let held replies go."""
         self._released.set()
 
-    def wait_idle(self, timeout: float = 5.0) -> None:
-        """Wait until every scheduled reply has been written (generous deadline)."""
+    def wait_idle(self, n_packets: int = 0, timeout: float = 5.0) -> None:
+        """Wait until ``n_packets`` packets have arrived and every reply has been written.
+
+        ``n_packets`` is what the link sent (``link.stats.attempts``): a reply the peer has not
+        even scheduled yet is not pending either.  Generous deadline.
+        """
         deadline = time.monotonic() + timeout
         while True:
             with self._lock:
-                if not self._pending:
+                if len(self.packets) >= n_packets and not self._pending:
                     return
             if time.monotonic() > deadline:
-                pytest.fail(f"peer still has replies pending after {timeout} s")
+                pytest.fail(
+                    f"peer still has replies pending (or fewer than {n_packets} packets) "
+                    f"after {timeout} s"
+                )
             time.sleep(0.001)
+
+    def waiting(self) -> int:
+        """Bytes delivered to the link's input queue and not read yet (FIONREAD of the slave)."""
+        raw = fcntl.ioctl(self._slave, termios.FIONREAD, b"\0\0\0\0")
+        return int(struct.unpack("i", raw)[0])
+
+    def settle(self, n_packets: int, stale: int = 0, timeout: float = 5.0) -> None:
+        """Wait until the link, now idle, will find ``stale`` bytes waiting at its next command.
+
+        First :meth:`wait_idle` for the ``n_packets`` the link sent, then until ``stale`` bytes
+        have reached the link's input queue: the pty pushes written bytes to the slave side
+        asynchronously, so they may still be on their way after :meth:`wait_idle`.
+        """
+        self.wait_idle(n_packets, timeout)
+        deadline = time.monotonic() + timeout
+        while self.waiting() < stale:
+            if time.monotonic() > deadline:
+                pytest.fail(f"{stale} byte(s) not delivered to the link after {timeout} s")
+            time.sleep(0.001)
+        assert self.waiting() == stale
+
+    def written(self) -> list[bytes]:
+        """The peer's writes so far, one entry per burst."""
+        with self._lock:
+            return [data for _, data in self.writes]
 
     @property
     def acks_written(self) -> int:
@@ -328,62 +376,97 @@ def test_late_ack_after_the_reply_timeout_is_accepted(peer: RawPeer) -> None:
     events = Events()
     link = open_link(peer, on_event=events)
     try:
-        # The ACK of attempt 1 leaves 5 ms after the link's reply timeout -- and not before
-        # the link has given up on it and sent its retry -- followed by the retry's own ACK.
-        peer.next(Reply(delay=T + 0.005, after=1))
+        # The ACK of attempt 1 is held until the retry packet has arrived -- so it is late:
+        # the link has given up on attempt 1 and sent attempt 2 -- and leaves with the retry's
+        # own ACK, T before attempt 2 times out.  (Event-ordered: no race left.)
+        peer.next(Reply(after=1))
         link.duty_m1m2(1000, -1000)  # on today's code: "followed by 1 unexpected byte(s)"
         assert peer.duty == (1000, -1000)
+        assert peer.written() == [b"\xff\xff"]  # both ACKs in one burst, after the retry
         stats = link.stats
         assert peer.commands == [34, 34] and peer.acks_written == 2
         assert stats.timeouts == 1 and stats.retries == 1
         assert stats.late_replies == 1  # one of the two ACKs answered attempt 1
         assert stats.garbage_bytes == 0 and stats.failed_transactions == 0
         assert stats.transactions == 1 and stats.consecutive_failures == 0
-        peer.wait_idle()
-        assert link.read_status() == 0  # nothing was left over to confuse the next command
+        peer.settle(stats.attempts)  # nothing left over ...
+        assert link.read_status() == 0  # ... to confuse the next command
         assert stats.discarded_bytes == 0 and stats.crc_errors == 0
         assert events.of("retry")[0]["why"] == "reply_timeout"
-        assert events.of("late_reply")[0]["command"] == "DUTY_M1M2"
+        (late,) = events.of("late_reply")
+        assert late["command"] == "DUTY_M1M2" and late["where"] == "after acknowledgement"
+        assert late["attempt"] == 2 and late["n"] == 1
         assert "transaction_failed" not in events.kinds()
     finally:
         link.close()
 
 
 def test_late_ack_sweep_across_the_timeout_never_faults(peer: RawPeer) -> None:
-    # 20 trials with the ACK of a duty command 4 ms early .. 6 ms late around the link's
-    # reply timeout.  Wherever each falls, the driver must take it in its stride.  (On
-    # today's code: RoboClawProtocolError on every late one.)
+    # 20 trials with the ACK of a duty command from prompt to late.  A dense band leaves the
+    # peer T - 5 ms .. T + 10 ms after the command arrived, and T -+ T / 4 on either side of
+    # it: there the outcome is a real race, left to the scheduler on purpose: the ACK may beat
+    # the timeout, or land at the end of attempt 1's read, in the retry's stale-input read,
+    # just before or after the retry is written, or with the retry's own ACK.  Wherever each
+    # falls, the driver must take it in its stride.  (On today's code: RoboClawProtocolError
+    # on every late one.)  Which of those trials are retried is not asserted; given the link's
+    # own account of each trial, every ACK is accounted for exactly.  The two ends are ordered
+    # by events, not by timing: a prompt ACK (never retried), and an ACK held until the retry
+    # packet has arrived (late for certain, retried exactly once).
+    band = [T - T / 4] + [T + 0.001 * k for k in range(-5, 11)] + [T + T / 4]
+    scripts = [Reply()] + [Reply(delay=delay) for delay in band] + [Reply(after=1)]
+    assert len(scripts) == 20
+    expected_retries = {0: 0, len(scripts) - 1: 1}
     events = Events()
     driver = open_driver(peer, retries=3, on_event=events)
     try:
         driver.arm(LIMITS)
+        stats = driver.link.stats
         writes_ok = 3  # connect: duty 0, serial timeout; arm: duty 0
-        for k in range(20):
-            lateness = T - 0.004 + k * 0.010 / 19
-            peer.next(Reply(delay=lateness))
+        retried = 0
+        for k, script in enumerate(scripts):
+            mark = len(events.log)
+            acks_before = peer.acks_written
+            peer.next(script)
             duty = 0.01 * (k + 1)
             driver.set_duty(duty, -duty)
             writes_ok += 1
             assert driver.state is CoilState.RUNNING
             assert peer.duty == (round(duty * 32767), round(-duty * 32767))
-            peer.wait_idle()
+            trial = events.log[mark:]
+            allowed = {"reply_timeout", "retry", "discarded_bytes", "late_reply"}
+            assert {kind for kind, _ in trial} <= allowed, trial
+            retries = [data for kind, data in trial if kind == "retry"]
+            assert all(r["why"] == "reply_timeout" for r in retries)
+            if k in expected_retries:
+                assert len(retries) == expected_retries[k], (script, trial)
+            # every attempt was answered: attempt 1 (late or not) as scripted, a retry promptly
+            peer.wait_idle(stats.attempts)
+            assert peer.acks_written - acks_before == 1 + len(retries)
+            # One ACK completed the command; each other one is a late ACK of a timed-out
+            # attempt, credited during the command (before a retry or right after its ACK)
+            # or still waiting, to be discarded at the next command.
+            taken_late = sum(data["n"] for kind, data in trial if kind == "late_reply")
+            stale = len(retries) - taken_late
+            assert 0 <= stale <= len(retries)
+            peer.settle(stats.attempts, stale)
+            mark = len(events.log)
             assert driver.read_status() == 0
-        stats = driver.link.stats
-        assert stats.failed_transactions == 0
-        assert stats.garbage_bytes == 0
-        # a read that a loaded machine times out may catch the tail of its own late reply
-        # and fail the CRC before its retry succeeds; a write's ACK never does
-        assert all(e["command"] not in WRITE_COMMANDS for e in events.of("crc_error"))
-        # Every late reply is the ACK of a write attempt that timed out and was retried, and
-        # every ACK the peer sent was either the acknowledgement of a command or such a late
-        # one. (On a loaded machine an ACK can still be in flight when the sweep ends, so the
-        # counts are bounds; the exact accounting is tested with scripted peers elsewhere.)
-        write_retries = [e for e in events.of("retry") if e["command"] in WRITE_COMMANDS]
-        assert 1 <= stats.late_replies <= len(write_retries)
-        assert writes_ok + stats.late_replies <= peer.acks_written
-        assert peer.acks_written <= writes_ok + len(write_retries)
-        duty_retries = [e for e in write_retries if e["command"] == "DUTY_M1M2"]
-        assert len(duty_retries) >= 1  # the late end of the sweep really was late
+            if stale:
+                assert [kind for kind, _ in events.log[mark:]] == ["discarded_bytes", "late_reply"]
+                (discard,) = events.of("discarded_bytes")[-1:]
+                assert discard["n"] == stale and discard["late"] == stale
+                assert discard["where"] == "stale input" and discard["command"] == "READ_STATUS"
+            else:
+                assert events.log[mark:] == []
+            retried += len(retries)
+        assert retried >= 1  # at least the last trial
+        assert stats.failed_transactions == 0 and stats.garbage_bytes == 0
+        assert stats.crc_errors == 0
+        # Only the sweep's ACKs were ever late, every timed-out attempt was retried and every
+        # ACK was either the acknowledgement of a command or a recognised late one.
+        assert stats.timeouts == stats.retries == retried
+        assert stats.late_replies == retried
+        assert peer.acks_written == writes_ok + retried
         assert "fault" not in events.kinds()
     finally:
         driver.close()
@@ -393,13 +476,15 @@ def test_late_ack_after_the_transaction_is_discarded_at_the_next(peer: RawPeer) 
     events = Events()
     link = open_link(peer, on_event=events)
     try:
-        # Attempt 1's ACK comes late, during attempt 2, and completes the command; attempt
-        # 2's own ACK is held until the command has returned.
-        peer.next(Reply(delay=T + 0.005, after=1), Reply(hold=True))
+        # Attempt 1's ACK comes late, during attempt 2: it is held until the retry packet has
+        # arrived, and then leaves at once, T before attempt 2 would time out; it completes the
+        # command.  Attempt 2's own ACK is held until the command has returned.
+        peer.next(Reply(after=1), Reply(hold=True))
         link.duty_m1(500)
         assert link.stats.retries == 1 and link.stats.late_replies == 0
+        assert peer.acks_written == 1 and peer.commands == [32, 32]
         peer.release()
-        peer.wait_idle()
+        peer.settle(link.stats.attempts, stale=1)  # the stray ACK waits for the link
         peer.status = 0x0000_0020
         events.clear()
         assert link.read_status() == 0x0000_0020  # not confused by the stray 0xFF
@@ -417,16 +502,18 @@ def test_late_ack_after_the_transaction_is_discarded_at_the_next(peer: RawPeer) 
 def test_late_ack_arriving_just_before_the_next_ack_is_accepted(peer: RawPeer) -> None:
     link = open_link(peer)
     try:
-        # As above, but attempt 2's ACK arrives only with the ACK of the *next* command, in
-        # one burst: 0xFF 0xFF where that command expects one 0xFF.
-        peer.next(Reply(delay=T + 0.005, after=1), Reply(after=1))
+        # As above (attempt 1's ACK held until the retry has arrived), but attempt 2's ACK is
+        # held until the *next* command has arrived and leaves with its ACK, in one burst:
+        # 0xFF 0xFF where that command expects one 0xFF.
+        peer.next(Reply(after=1), Reply(after=1))
         link.duty_m1(500)
         link.duty_m1(600)  # on today's code: "followed by 1 unexpected byte(s)"
         assert peer.duty == (600, 0) and peer.commands == [32, 32, 32]
+        assert peer.written() == [b"\xff", b"\xff\xff"]
         stats = link.stats
         assert stats.retries == 1 and stats.late_replies == 1
         assert stats.garbage_bytes == 0 and stats.failed_transactions == 0
-        assert stats.transactions == 2
+        assert stats.discarded_bytes == 0 and stats.transactions == 2
     finally:
         link.close()
 
@@ -442,6 +529,7 @@ def test_garbage_byte_before_an_ack_is_retried_and_counted(peer: RawPeer) -> Non
         link.duty_m2(-700)
         stats = link.stats
         assert peer.commands == [33, 33]
+        assert peer.written() == [b"\x00\xff", b"\xff"]
         assert stats.garbage_bytes == 1 and stats.retries == 1 and stats.timeouts == 0
         # The 0xFF behind the garbage acknowledged attempt 1; it was discarded before
         # attempt 2 and recognised as late.
@@ -495,7 +583,8 @@ def test_late_read_reply_discarded_before_the_next_request(peer: RawPeer) -> Non
         with pytest.raises(RoboClawTimeout):
             link.read_currents()
         peer.release()
-        peer.wait_idle()
+        # the 6-byte reply to command 49 has reached the link before it sends command 90
+        peer.settle(link.stats.attempts, stale=6)
         peer.status = 0x0000_0001
         assert link.read_status() == 0x0000_0001
         assert link.stats.discarded_bytes == 6 and link.stats.late_replies == 0
@@ -523,6 +612,8 @@ def test_late_read_reply_ahead_of_the_next_reply_fails_crc_and_is_drained(
         assert link.read_status() == 0x0000_1000
         stats = link.stats
         assert peer.commands == [49, 49, 90, 90]
+        # the late reply to 49 left in one burst with the reply to 90's first attempt
+        assert [len(data) for data in peer.written()] == [12, 6]
         assert stats.crc_errors == 1  # the late 49 reply read as the reply to 90
         assert stats.discarded_bytes == 6  # the real reply to 90, drained after it
         assert stats.failed_transactions == 1 and stats.consecutive_failures == 0
@@ -652,7 +743,7 @@ def virtual_driver(emulator: RoboClawEmulator, clock: VirtualClock) -> CoilDrive
     driver = CoilDriver(
         emulator.port,
         baudrate=BAUD,
-        timeout_margin=0.03,
+        timeout_margin=T,  # the emulator's replies are never late by accident either
         controller_timeout=0.5,
         host_timeout=0.1,
         clock=clock,
