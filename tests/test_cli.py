@@ -50,7 +50,7 @@ def test_bad_input_gives_clear_errors(tmp_path):
     r = runner.invoke(main, ["simulate", "--preset", "nope", "--out", str(tmp_path)])
     assert r.exit_code == 2 and "preset must be one of" in r.output
     r = runner.invoke(main, ["simulate", "--b0-mt", "-1", "--out", str(tmp_path)])
-    assert r.exit_code == 2 and "b0_mT" in r.output and "greater than 0" in r.output
+    assert r.exit_code == 2 and "--b0-mt must be in (0, 1000], got -1.0" in r.output
     r = runner.invoke(main, ["simulate", "--animate", "x.avi", "--out", str(tmp_path)])
     assert r.exit_code == 2 and ".mp4 or .gif" in r.output
     bad = tmp_path / "bad.toml"

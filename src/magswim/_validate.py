@@ -14,7 +14,13 @@ import numpy as np
 
 
 def _fmt(value: Any) -> str:
-    arr = np.asarray(value)
+    """A value for an error message, as Python prints it (``-5.0``, not ``np.float64(-5.0)``)."""
+    try:
+        arr = np.asarray(value)
+    except Exception:  # noqa: BLE001 - anything that is not array-like is shown by repr
+        return repr(value)
+    if arr.dtype == object:
+        return repr(value)
     if arr.ndim == 0:
         return repr(arr.item())
     if arr.size > 8:
@@ -39,7 +45,7 @@ def require_finite(name: str, arr: np.ndarray) -> np.ndarray:
     if np.any(bad):
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
         raise ValueError(
-            f"{name} must be finite (no NaN or inf), got {arr[idx] if idx else arr.item()}"
+            f"{name} must be finite (no NaN or inf), got {_fmt(arr[idx] if idx else arr)}"
             + (f" at index {idx if len(idx) > 1 else idx[0]}" if idx else "")
         )
     return arr
@@ -53,10 +59,24 @@ def require_range(
     ge: float | None = None,
     lt: float | None = None,
     le: float | None = None,
+    finite: bool = False,
 ) -> np.ndarray:
     """Check that every entry of ``value`` lies in the given (open or closed) range.
 
-    Returns the value as a float array. NaN always fails.
+    Parameters
+    ----------
+    name : str
+        Named in the error message.
+    value : float or array-like
+    gt, ge, lt, le : float, optional
+        Bounds (``>``, ``>=``, ``<``, ``<=``).
+    finite : bool
+        Also refuse infinities (NaN always fails).
+
+    Returns
+    -------
+    numpy.ndarray
+        The value as a float array.
     """
     arr = as_float_array(name, value)
     ok = np.ones(arr.shape, dtype=bool)
@@ -73,21 +93,23 @@ def require_range(
     if le is not None:
         ok &= arr <= le
         parts.append(f"<= {le:g}")
-    if not (gt is not None or lt is not None or ge is not None or le is not None):
+    if finite or not (gt is not None or lt is not None or ge is not None or le is not None):
         ok &= np.isfinite(arr)
+        if parts:
+            parts.append("finite")
     ok &= ~np.isnan(arr)
     if not np.all(ok):
         idx = tuple(int(i) for i in np.argwhere(~ok)[0])
         where = f" at index {idx if len(idx) > 1 else idx[0]}" if idx else ""
-        bad = arr[idx] if idx else arr.item()
-        raise ValueError(f"{name} must be {' and '.join(parts) or 'finite'}, got {bad!r}{where}")
+        bad = _fmt(arr[idx] if idx else arr)
+        raise ValueError(f"{name} must be {' and '.join(parts) or 'finite'}, got {bad}{where}")
     return arr
 
 
 def require_int(name: str, value: Any, *, ge: int | None = None, le: int | None = None) -> int:
     """Check an integer parameter and its range."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
+        raise ValueError(f"{name} must be an integer, got {_fmt(value)}")
     v = int(value)
     if ge is not None and v < ge:
         raise ValueError(f"{name} must be >= {ge}, got {v}")
@@ -99,5 +121,6 @@ def require_int(name: str, value: Any, *, ge: int | None = None, le: int | None 
 def require_choice(name: str, value: Any, choices: list[str] | tuple[str, ...]) -> str:
     """Check a string parameter against its allowed choices."""
     if value not in choices:
-        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got "
+                         f"{_fmt(value)}")
     return value

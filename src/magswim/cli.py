@@ -1,72 +1,576 @@
 """The ``magswim`` command line: a thin skin over the Python API (parse, validate, call, write).
 
-Every command validates its input before any work starts and writes its outputs (figures, CSV,
-JSON) into ``--out``. ``magswim COMMAND --help`` documents each one.
+Every command keeps one contract, kept by one error boundary (:class:`_Command`):
+
+* bad input: one line naming the option, the value and the allowed range, exit code 2, before
+  any progress bar is drawn or any file is written;
+* a failure while running: one line, exit code 1; ``magswim --debug COMMAND ...`` (or the
+  command's own ``--debug``) prints the traceback as well;
+* Ctrl-C: the command stops within about a second, removes the outputs it had not finished and
+  exits with code 130. The work runs in a worker thread (:func:`_work`) while the main thread
+  waits, draws the progress bar and sees Ctrl-C at once (the batched compiled kernels release the
+  interpreter; a single trajectory is integrated in short segments). The abandoned worker ends
+  with the process;
+* outputs are written under temporary names in ``--out`` and renamed to their final names once
+  all of them are complete (:class:`_Outputs`).
+
+``magswim COMMAND --help`` documents each command.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import os
+import signal
+import sys
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import click
-import numpy as np
 
 from . import __version__
 from ._json import json_default
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+_DEBUG_KEY = "magswim.debug"
 
-class _ValueErrorGroup(click.Group):
-    """Turn ValueError from the library into a clean CLI error (exit code 2)."""
 
-    def invoke(self, ctx):
+# ------------------------------------------------------------------------ the error boundary
+class _State:
+    """Process-wide CLI state: whether this process is the ``magswim`` program itself (so it
+    may end at once after Ctrl-C, leaving abandoned workers behind) and those workers."""
+
+    toplevel = False
+    interrupted = False
+    abandoned: list[threading.Thread] = []
+
+
+class _Interrupted(BaseException):
+    """Raised inside a worker whose command was interrupted (at its next progress report)."""
+
+
+def _debug(ctx: click.Context | None) -> bool:
+    return bool(ctx is not None and ctx.meta.get(_DEBUG_KEY))
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _print_traceback(exc: BaseException) -> None:
+    import traceback
+
+    traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
+
+
+def _stop_children() -> None:
+    """Kill the processes this command started (process pools, ffmpeg), when this process is
+    the ``magswim`` program: they would otherwise finish their current task first."""
+    if not _State.toplevel:
+        return
+    me = os.getpid()
+    children: dict[int, list[int]] = {}
+    try:
+        for d in os.listdir("/proc"):
+            if not d.isdigit():
+                continue
+            try:
+                with open(f"/proc/{d}/stat") as fh:
+                    ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                continue
+            children.setdefault(ppid, []).append(int(d))
+    except OSError:  # no /proc: the multiprocessing children at least
+        import multiprocessing
+
+        for p in multiprocessing.active_children():
+            p.kill()
+        return
+    todo, found = [me], []
+    while todo:
+        for c in children.get(todo.pop(), []):
+            found.append(c)
+            todo.append(c)
+    for pid in found:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+
+
+def _plain(text: str | None) -> str | None:
+    """Help text without reST inline markup: ``x`` and `x` are shown as 'x'."""
+    if not text:
+        return text
+    import re
+
+    return re.sub(r"`([^`]+)`", r"'\1'", re.sub(r"``([^`]+)``", r"'\1'", text))
+
+
+class _InputError(click.ClickException):
+    """Bad input found by a command: one line, exit code 2."""
+
+    exit_code = EXIT_BAD_INPUT
+
+    def __init__(self, message: str, ctx: click.Context | None = None):
+        super().__init__(message)
+        self.ctx = ctx
+
+
+class _Command(click.Command):
+    """A command inside the shared error boundary, with a ``--debug`` flag.
+
+    ValueError (bad input) -> one line, exit 2; any other exception -> one line, exit 1;
+    KeyboardInterrupt -> one line, exit 130 (after the command removed its unfinished outputs).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.help, self.short_help = _plain(self.help), _plain(self.short_help)
+        for p in self.params:
+            if isinstance(p, click.Option):
+                p.help = _plain(p.help)
+        own = any(p.name == "debug" for p in self.params)
+        if not own and not self.context_settings.get("ignore_unknown_options"):
+            self.params.append(click.Option(
+                ["--debug"], is_flag=True, default=False, expose_value=False, is_eager=True,
+                callback=_set_debug, help="Print the traceback of a failure."))
+
+    def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
+        except (click.ClickException, click.exceptions.Exit, click.Abort):
+            raise
+        except KeyboardInterrupt as exc:
+            _State.interrupted = True
+            _stop_children()
+            if _debug(ctx):
+                _print_traceback(exc)
+            click.echo(f"{ctx.command_path}: interrupted (Ctrl-C); unfinished outputs removed",
+                       err=True)
+            raise SystemExit(EXIT_INTERRUPTED) from None
         except ValueError as exc:
-            raise click.UsageError(str(exc), ctx=ctx) from None
+            if _debug(ctx):
+                _print_traceback(exc)
+            raise _InputError(_one_line(exc), ctx) from None
+        except Exception as exc:  # noqa: BLE001 - the one error boundary of the CLI
+            if _debug(ctx):
+                _print_traceback(exc)
+            text = str(exc).strip()
+            first = text.splitlines()[0] if text else ""
+            hint = "" if _debug(ctx) else " (--debug shows the traceback)"
+            click.echo(f"{ctx.command_path}: failed: {type(exc).__name__}"
+                       f"{': ' + first if first else ''}{hint}", err=True)
+            raise SystemExit(EXIT_FAILED) from None
+
+
+def _set_debug(ctx: click.Context, param, value) -> None:
+    if value:
+        ctx.meta[_DEBUG_KEY] = True
+
+
+class _Group(click.Group):
+    """The ``magswim`` group: subcommands are :class:`_Command` (subgroups :class:`_Group`),
+    and every error ends in one line on stderr."""
+
+    command_class = _Command
+    group_class = type
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.help, self.short_help = _plain(self.help), _plain(self.short_help)
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        _State.toplevel = args is None
+        prog_name = prog_name or "magswim"  # also under python -m magswim.cli
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+            code = rv if isinstance(rv, int) else 0
+        except click.exceptions.NoArgsIsHelpError as exc:
+            exc.show()
+            code = exc.exit_code
+        except click.ClickException as exc:
+            where = exc.ctx.command_path if getattr(exc, "ctx", None) else (
+                prog_name or "magswim")
+            hint = f" (see '{where} -h')" if isinstance(exc, click.UsageError) else ""
+            click.echo(f"{where}: {_one_line(exc.format_message())}{hint}", err=True)
+            code = exc.exit_code
+        except click.Abort:  # Ctrl-C outside a command (while parsing)
+            click.echo(f"{prog_name or 'magswim'}: interrupted (Ctrl-C)", err=True)
+            code = EXIT_INTERRUPTED
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+            if exc.code is not None and not isinstance(exc.code, int):
+                click.echo(str(exc.code), err=True)
+        if _State.toplevel and (_State.interrupted or
+                                any(t.is_alive() for t in _State.abandoned)):
+            # interrupted (a worker may still be inside compiled code): end now, without the
+            # interpreter's clean-up of its modules (about a second); the outputs are cleaned
+            if _State.interrupted:
+                _stop_children()  # again: a pool may have replaced the workers killed before
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
+        sys.exit(code)
+
+
+# ------------------------------------------------------------------------ running the work
+def _progress_bar(kind: str, unit: str):
+    """A rich progress bar on stderr: ``kind`` "fraction" (percent) or "count" (done / total
+    ``unit`` and the rate)."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TaskProgressColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    cols: list = [TextColumn("[bold]{task.description}"), BarColumn()]
+    if kind == "count":
+        cols += [MofNCompleteColumn(), TextColumn(unit), TextColumn("{task.fields[rate]}")]
+    else:
+        cols += [TaskProgressColumn()]
+    cols += [TimeElapsedColumn(), TimeRemainingColumn()]
+    return Progress(*cols, console=Console(stderr=True), transient=True)
+
+
+def _work(fn: Callable[[Callable], Any], label: str, *, kind: str = "fraction",
+          unit: str = "") -> Any:
+    """Run ``fn(progress)`` in a worker thread and return its result (or raise its exception).
+
+    The main thread waits in short steps, so Ctrl-C (a KeyboardInterrupt in the main thread)
+    stops the command at once; the worker is told to stop at its next progress report and is
+    otherwise abandoned (it ends with the process). The progress bar is drawn from the first
+    report on, so errors found before any work (the library's own validation) come first.
+
+    ``progress(done, total=None, description=None)``: counts or a fraction (``total`` 1).
+    """
+    state: dict = {"done": None, "total": None, "desc": None}
+    box: dict = {}
+    cancel = threading.Event()
+    finished = threading.Event()
+
+    def progress(done, total=None, description=None):
+        if cancel.is_set():
+            raise _Interrupted
+        state["done"], state["total"] = done, total if total is not None else state["total"]
+        if description is not None:
+            state["desc"] = description
+
+    def run():
+        try:
+            box["result"] = fn(progress)
+        except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+            box["error"] = exc
+        finally:
+            finished.set()
+
+    worker = threading.Thread(target=run, name=f"magswim {label}", daemon=True)
+    bar = task = None
+    tic = time.monotonic()
+    worker.start()
+    try:
+        while not finished.wait(0.1):
+            if state["done"] is None:
+                continue
+            if bar is None:
+                bar = _progress_bar(kind, unit)
+                bar.start()
+                task = bar.add_task(label, total=state["total"] or 1.0, rate="")
+            done = state["done"]
+            rate = f"{done / max(time.monotonic() - tic, 1e-9):,.0f} {unit}/s" if unit else ""
+            bar.update(task, completed=done, total=state["total"] or 1.0,
+                       description=state["desc"] or label, rate=rate)
+    except BaseException:
+        cancel.set()
+        _State.abandoned.append(worker)
+        raise
+    finally:
+        if bar is not None:
+            bar.stop()
+    if "error" in box:
+        raise box["error"]
+    return box["result"]
+
+
+# ------------------------------------------------------------------------ outputs
+def _probe_writable(folder: Path) -> str | None:
+    """None if a file can be created in the existing ``folder``, else the reason."""
+    import tempfile
+
+    try:
+        with tempfile.TemporaryFile(dir=folder, prefix=".magswim-probe-"):
+            pass
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return None
+
+
+def _check_writable(path: str | os.PathLike, option: str, *, folder: bool = True) -> Path:
+    """Refuse (ValueError naming ``option``) an output folder (or file) that cannot be written,
+    without creating anything."""
+    p = Path(path)
+    if p.exists():
+        if folder and not p.is_dir():
+            raise ValueError(f"{option} {str(p)!r} is not a folder")
+        if not folder and p.is_dir():
+            raise ValueError(f"{option} {str(p)!r} is a folder")
+        target = p if p.is_dir() else p.parent
+    else:
+        target = p.absolute().parent
+        while not target.exists() and target != target.parent:
+            target = target.parent
+        if not target.is_dir():
+            raise ValueError(f"{option} {str(p)!r} cannot be created: {str(target)!r} is a file")
+    why = _probe_writable(target)
+    if why is not None:
+        raise ValueError(f"{option} {str(p)!r} cannot be written ({str(target)!r}: {why})")
+    return p
+
+
+class _Outputs:
+    """The output files of one command.
+
+    :meth:`path` gives a temporary name (hidden, same folder and suffix) for each output; on a
+    clean exit from the ``with`` block all are renamed to their final names, on an error or
+    Ctrl-C they are removed, with the folders this command created (if empty). Nothing is
+    created before the first :meth:`path`.
+    """
+
+    def __init__(self, out_dir: str | os.PathLike, option: str = "--out"):
+        self.dir = _check_writable(out_dir, option)
+        self._staged: list[tuple[Path, Path]] = []
+        self._created: list[Path] = []
+
+    def folder(self) -> Path:
+        """The output folder, created (with its missing parents) if need be."""
+        if not self.dir.exists():
+            d = self.dir
+            while not d.exists():
+                self._created.append(d)
+                d = d.parent
+            self.dir.mkdir(parents=True, exist_ok=True)
+        return self.dir
+
+    def path(self, name: str) -> Path:
+        """The temporary path for output ``name``; write the file there."""
+        final = self.folder() / name
+        tmp = self.dir / f".{final.stem}.partial-{os.getpid()}-{len(self._staged)}{final.suffix}"
+        self._staged.append((tmp, final))
+        return tmp
+
+    @property
+    def names(self) -> list[str]:
+        return [final.name for _, final in self._staged]
+
+    def __enter__(self) -> _Outputs:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if exc_type is None:
+            self.commit()
+        else:
+            self.discard()
+        return False
+
+    def commit(self) -> None:
+        """Rename every output to its final name (Ctrl-C held back meanwhile)."""
+        main_thread = threading.current_thread() is threading.main_thread()
+        block = main_thread and hasattr(signal, "pthread_sigmask")
+        if block:
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            for tmp, final in self._staged:
+                if tmp.exists():
+                    tmp.replace(final)
+        finally:
+            if block:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+    def discard(self) -> None:
+        """Remove the temporary files and the (empty) folders created for them."""
+        for tmp, _ in self._staged:
+            try:
+                tmp.unlink(missing_ok=True)
+            except OSError:
+                pass
+        for d in self._created:
+            try:
+                d.rmdir()
+            except OSError:
+                pass
 
 
 def _write_json(path: Path, data: dict) -> None:
     path.write_text(json.dumps(data, indent=2, default=json_default))
 
 
+def _savefig(fig_or_ax, path: Path, dpi: int = 120) -> None:
+    """Save a Figure, or the figure of an Axes (the analysis plots return Axes), and close it."""
+    import matplotlib.pyplot as plt
+
+    fig = fig_or_ax if hasattr(fig_or_ax, "savefig") else fig_or_ax.figure
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
 
 
-@click.group(cls=_ValueErrorGroup, context_settings=CONTEXT)
+# ------------------------------------------------------------------------ input checks
+def _show(value) -> str:
+    """A value in a message as the user typed it (``-5.0``, ``nan``; not ``np.float64(...)``)."""
+    if isinstance(value, float):
+        return repr(value)
+    item = getattr(value, "item", None)
+    return repr(item() if callable(item) else value)
+
+
+def _number(option: str, value: float, *, gt=None, ge=None, lt=None, le=None,
+            unit: str = "") -> float:
+    """``value`` if it is finite and within the bounds, else ValueError such as
+    ``--b0-mt must be in (0, 1000] mT, got nan``."""
+    from .config import range_text
+
+    v = float(value)
+    ok = math.isfinite(v) and (gt is None or v > gt) and (ge is None or v >= ge) and \
+        (lt is None or v < lt) and (le is None or v <= le)
+    if not ok:
+        raise ValueError(f"{option} must be {range_text(gt, ge, lt, le, unit=unit)}, "
+                         f"got {_show(v)}")
+    return v
+
+
+def _integer(option: str, value: int, lo: int | None = None, hi: int | None = None) -> int:
+    """``value`` if ``lo <= value <= hi``, else ValueError like ``--n must be in [2, 400]``."""
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        rule = f"in [{lo}, {hi}]" if lo is not None and hi is not None else (
+            f">= {lo}" if lo is not None else f"<= {hi}")
+        raise ValueError(f"{option} must be {rule}, got {value}")
+    return value
+
+
+def _animation_name(option: str, name: str | None) -> str | None:
+    """The file name of ``--animate`` (inside ``--out``), checked for its suffix."""
+    if name is None:
+        return None
+    if Path(name).suffix.lower() not in (".mp4", ".gif"):
+        raise ValueError(f"{option} must end in .mp4 or .gif, got {name!r}")
+    return Path(name).name
+
+
+def _warn(ctx_path: str, text: str) -> None:
+    click.echo(f"{ctx_path}: warning: {text}", err=True)
+
+
+def _command_path() -> str:
+    ctx = click.get_current_context(silent=True)
+    return ctx.command_path if ctx is not None else "magswim"
+
+
+# ------------------------------------------------------------------------ the group
+@click.group("magswim", cls=_Group, context_settings=CONTEXT)
 @click.version_option(__version__, prog_name="magswim")
+@click.option("--debug", is_flag=True, default=False, expose_value=False, is_eager=True,
+              callback=_set_debug, help="Print the traceback of any failure.")
 def main() -> None:
     """magswim: design, simulate and drive ferromagnetic low-Reynolds-number swimmers.
 
     Units on the command line are lab units (mm, mT, Hz, Pa s, A/m); the Python API is SI.
+
+    Exit codes: 0 success, 1 a failure while running, 2 bad input (nothing ran, nothing was
+    written), 130 interrupted (Ctrl-C; unfinished outputs removed).
     """
 
 
 @main.command("presets", context_settings=CONTEXT)
 def presets_cmd() -> None:
-    """List the named scenarios usable with ``simulate --preset``."""
+    """List the named scenarios usable with 'magswim simulate --preset'."""
     from .presets import PRESETS, get_preset
 
     for name in PRESETS:
         click.echo(f"{name:20s} {get_preset(name).description}")
 
 
+_SIMULATE_FLAGS = {
+    "preset": "--preset", "run.periods": "--periods", "run.duration_s": "--duration",
+    "field.b0_mT": "--b0-mt", "field.freq_Hz": "--freq-hz", "field.rotate_deg": "--rotate-deg",
+    "field.rotation_rate_deg_s": "--rotation-rate-deg-s",
+    "swimmer.magnetoviscous": "--mn", "swimmer.magnetization_ratio": "--ratio",
+    "run.method": "--method", "run.rtol": "--rtol",
+}
+
+
+def _simulate_in_segments(run, progress, target_s: float = 0.1):
+    """Integrate ``run`` (a :class:`magswim.config.ResolvedRun`) in segments of its output
+    times, each about ``target_s`` of computing, so that a stop request is seen between them
+    (a compiled integrator holds the interpreter for a whole call). The state carries over
+    exactly; the adaptive methods restart their step size at the segment edges."""
+    import numpy as np
+
+    from .simulate import simulate
+    from .simulate.trajectory import Trajectory
+
+    save = run.save_at
+    n = len(save) - 1
+    params = set(vars(run.method)) | {"method"}
+    ts, qs, info = [], [], {}
+    y = np.array(run.q0, dtype=float)
+    i0, step, segments = 0, max(2, int(round(n / max(run.periods or 1.0, 1.0)))), 0
+    while i0 < n:
+        i1 = min(n, i0 + step)
+        tic = time.perf_counter()
+        tr = simulate(run.swimmer, run.field, (float(save[i0]), float(save[i1])), y,
+                      method=run.method, save_at=save[i0:i1 + 1])
+        wall = time.perf_counter() - tic
+        ts.append(tr.t if not ts else tr.t[1:])
+        qs.append(tr.q if not qs else tr.q[1:])
+        for k, v in tr.info.items():
+            summed = isinstance(v, int | float) and not isinstance(v, bool) and k not in params
+            info[k] = info[k] + v if (summed and k in info) else info.get(k, v)
+        y = np.array(tr.q[-1], dtype=float)
+        i0 = i1
+        segments += 1
+        progress(i0 / n, 1.0)
+        grow = target_s / max(wall, 1e-4)
+        step = max(1, min(int(step * min(grow, 4.0)), n))  # at most 4x longer each time
+    t = np.concatenate(ts)
+    info["segments"] = segments
+    return Trajectory(t=t, q=np.concatenate(qs), u=run.field(t), swimmer=run.swimmer,
+                      field=run.field, info=info)
+
+
 @main.command("simulate", context_settings=CONTEXT)
-@click.option("--preset", default=None, help="Named scenario (see `magswim presets`); "
+@click.option("--preset", default=None, help="Named scenario (see 'magswim presets'); "
               "default paper-translation when no --config is given.")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
               help="TOML file with [swimmer], [field] and [run] sections "
-              "(see magswim.config for every key).")
-@click.option("--periods", type=float, default=None, help="Number of forcing periods to run.")
+              "(examples/configs/run.toml; magswim.config documents every key).")
+@click.option("--periods", type=float, default=None,
+              help="Run length in forcing periods (1/frequency each) [default: the preset's "
+                   "own length, else 10].")
+@click.option("--duration", type=float, default=None,
+              help="Run length in seconds (instead of --periods).")
 @click.option("--b0-mt", "b0_mT", type=float, default=None, help="Field amplitude B0 [mT].")
 @click.option("--freq-hz", "freq_Hz", type=float, default=None, help="Forcing frequency [Hz].")
 @click.option("--rotate-deg", type=float, default=None, help="Fixed field rotation [deg].")
 @click.option("--rotation-rate-deg-s", type=float, default=None,
               help="Slow field rotation rate [deg/s] (turn in place).")
 @click.option("--mn", "magnetoviscous", type=float, default=None,
-              help="Magneto-viscous number of link 1 (paper form of the swimmer).")
+              help="Magneto-viscous number of link 1 (paper form of the swimmer), held at this "
+                   "run's field and frequency.")
 @click.option("--ratio", "magnetization_ratio", type=float, default=None,
               help="Magnetisation ratio c2/c1 (paper form).")
 @click.option("--method", type=click.Choice(["scipy", "dopri5", "Radau", "BDF", "LSODA", "rk4"]),
@@ -80,85 +584,111 @@ def presets_cmd() -> None:
               help="Frames in the animation (the trajectory is resampled).")
 @click.option("--snapshots", type=int, default=8, show_default=True,
               help="Swimmer outlines in the path plot.")
-def simulate_cmd(preset, config_path, periods, b0_mT, freq_Hz, rotate_deg, rotation_rate_deg_s,
-                 magnetoviscous, magnetization_ratio, method, rtol, out_dir, animate_path,
-                 frames, snapshots) -> None:
+def simulate_cmd(preset, config_path, periods, duration, b0_mT, freq_Hz, rotate_deg,
+                 rotation_rate_deg_s, magnetoviscous, magnetization_ratio, method, rtol, out_dir,
+                 animate_path, frames, snapshots) -> None:
     """Simulate a swimmer; write path.png, states.png, trajectory.csv/.npz and summary.json.
 
-    Example: ``magswim simulate --preset paper-translation --periods 20 --animate swim.mp4``
+    Example: magswim simulate --preset paper-translation --periods 20 --animate swim.mp4
     """
+    import numpy as np
+
     from .config import load_config
-    from .simulate import simulate
 
     if preset is None and config_path is None:
         preset = "paper-translation"
-    if snapshots < 1:
-        raise ValueError(f"snapshots must be >= 1, got {snapshots}")
-    if not 2 <= frames <= 10000:
-        raise ValueError(f"frames must be in [2, 10000], got {frames}")
-    if animate_path is not None and Path(animate_path).suffix.lower() not in (".mp4", ".gif"):
-        raise ValueError(f"--animate must end in .mp4 or .gif, got {animate_path!r}")
-    cfg = load_config(
-        config_path, preset=preset, run__periods=periods, field__b0_mT=b0_mT,
-        field__freq_Hz=freq_Hz, field__rotate_deg=rotate_deg,
-        field__rotation_rate_deg_s=rotation_rate_deg_s, swimmer__magnetoviscous=magnetoviscous,
-        swimmer__magnetization_ratio=magnetization_ratio, run__method=method, run__rtol=rtol,
-    )
-    sw, prog, t_span, q0, meth = cfg.resolve()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-
-    from rich.progress import Progress
-
-    with Progress(transient=True) as bar:
-        task = bar.add_task("simulating", total=1.0)
-        traj = simulate(sw, prog, t_span, q0, method=meth,
-                        points_per_period=cfg.run.points_per_period,
-                        progress=lambda f: bar.update(task, completed=f))
+    _integer("--snapshots", snapshots, 1)
+    _integer("--frames", frames, 2, 10000)
+    anim = _animation_name("--animate", animate_path)
+    if periods is not None and duration is not None:
+        raise ValueError(f"--periods ({periods:g}) and --duration ({duration:g} s) exclude each "
+                         f"other: give one")
+    outs = _Outputs(out_dir)
+    given = {"preset": preset, "run.periods": periods, "run.duration_s": duration,
+             "field.b0_mT": b0_mT, "field.freq_Hz": freq_Hz, "field.rotate_deg": rotate_deg,
+             "field.rotation_rate_deg_s": rotation_rate_deg_s,
+             "swimmer.magnetoviscous": magnetoviscous,
+             "swimmer.magnetization_ratio": magnetization_ratio, "run.method": method,
+             "run.rtol": rtol}
+    # messages name the flag for a value given on the command line, the key for one from a file
+    flags = {k: _SIMULATE_FLAGS[k] for k, v in given.items() if v is not None}
+    cfg = load_config(config_path, names=flags,
+                      **{k.replace(".", "__"): v for k, v in given.items()})
+    run = cfg.resolve_run(flags)
+    where = _command_path()
+    for w in run.warnings:
+        _warn(where, w)
+    T = run.forcing_period
+    if anim and T and run.periods and frames / run.periods < 8:
+        _warn(where, f"--frames {frames} over {run.periods:g} forcing periods is "
+                     f"{frames / run.periods:.2g} frames per period: the animation aliases the "
+                     f"stroke; use --frames {min(10000, int(math.ceil(12 * run.periods)))} or "
+                     f"a shorter run")
+    traj = _work(lambda progress: _simulate_in_segments(run, progress), "simulating")
 
     from .plotting.trajectory import animate, plot_path, plot_states
 
-    fig = plot_path(traj, snapshots=snapshots)
-    fig.savefig(out / "path.png", dpi=130)
-    fig = plot_states(traj)
-    fig.savefig(out / "states.png", dpi=110)
-    traj.to_csv(out / "trajectory.csv")
-    traj.save(out / "trajectory.npz")
+    sw, t_span = run.swimmer, run.t_span
+    fc = run.field_config
     summary = {
         "magswim_version": __version__,
         "config": cfg.model_dump(),
         "swimmer": sw.to_dict(),
-        "groups": sw.groups(cfg.field.b0, cfg.field.omega).as_dict(),
-        "field": prog.label,
+        "groups": sw.groups(fc.b0, fc.omega).as_dict(),
+        "field": run.field.label,
         "t_span_s": list(t_span),
+        "forcing_period_s": T,
+        "periods": run.periods,
         "final_state": traj.q[-1].tolist(),
         "net_displacement_mm": ((traj.q[-1, :2] - traj.q[0, :2]) * 1e3).tolist(),
         "info": {k: v for k, v in traj.info.items() if k != "t_events"},
+        "warnings": run.warnings,
     }
-    if prog.period:
-        try:
-            d = traj.per_period_displacement()
-            summary["last_period_displacement_mm"] = (d[-1] * 1e3).tolist()
-            summary["mean_speed_mm_s"] = float(np.hypot(*d[-1]) * 1e3 / prog.period)
-        except ValueError:
-            pass
-    _write_json(out / "summary.json", summary)
-    written = ["path.png", "states.png", "trajectory.csv", "trajectory.npz", "summary.json"]
-    if animate_path:
-        animate(traj, out / Path(animate_path).name, max_frames=frames)
-        written.append(Path(animate_path).name)
+    if T:
+        idx = traj.period_indices(T)
+        if len(idx) >= 2:
+            # the reference point (free end of link 1) and the centroid over the last forcing
+            # period: equal for a steady translation, the centroid's is the swimming when the
+            # body also turns
+            d = np.diff(traj.q[idx[-2:], :2], axis=0)[0]
+            dc = np.diff(traj.centroid()[idx[-2:]], axis=0)[0]
+            summary["last_period_displacement_mm"] = (d * 1e3).tolist()
+            summary["last_period_centroid_displacement_mm"] = (dc * 1e3).tolist()
+            summary["mean_speed_mm_s"] = float(np.hypot(*dc) * 1e3 / T)
+    with outs:
+        _savefig(plot_path(traj, snapshots=snapshots), outs.path("path.png"), dpi=130)
+        _savefig(plot_states(traj), outs.path("states.png"), dpi=110)
+        traj.to_csv(outs.path("trajectory.csv"))
+        traj.save(outs.path("trajectory.npz"))
+        _write_json(outs.path("summary.json"), summary)
+        if anim:
+            animate(traj, outs.path(anim), max_frames=frames)
     click.echo(f"net displacement {summary['net_displacement_mm'][0]:+.4f}, "
-               f"{summary['net_displacement_mm'][1]:+.4f} mm over {t_span[1]:.3g} s")
+               f"{summary['net_displacement_mm'][1]:+.4f} mm over {t_span[1]:.3g} s"
+               + (f" ({run.periods:.4g} forcing periods of {T:.4g} s)" if T else ""))
     if "last_period_displacement_mm" in summary:
         dx, dy = summary["last_period_displacement_mm"]
-        click.echo(f"last period: ({dx:+.5f}, {dy:+.5f}) mm, speed "
+        click.echo(f"last forcing period: ({dx:+.5f}, {dy:+.5f}) mm, centroid speed "
                    f"{summary['mean_speed_mm_s']:.4f} mm/s")
-    click.echo(f"wrote {', '.join(written)} to {out}")
+    click.echo(f"wrote {', '.join(outs.names)} to {outs.dir}")
 
 
 @main.group("geometry", context_settings=CONTEXT)
 def geometry_group() -> None:
     """Geometric control (paper, section IV A-C): curl J, loops, control synthesis, loop search."""
+
+
+def _loops_option(text: str) -> list:
+    from .geometry import resolve_loop
+
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    out = []
+    for name in names:
+        try:
+            out.append((name, resolve_loop(name)))
+        except ValueError as exc:
+            raise ValueError(f"--loops: {exc}") from None
+    return out
 
 
 @geometry_group.command("curl", context_settings=CONTEXT)
@@ -169,107 +699,89 @@ def geometry_group() -> None:
               show_default=True)
 def geometry_curl_cmd(n, loops, out_dir) -> None:
     """curl J of the paper's swimmer over [-pi, 2pi]^2 with loops (curl.png, curl.json)."""
-    from .geometry import body_frame_curl, curl_map, default_swimmer, resolve_loop
+    from .geometry import body_frame_curl, curl_map, default_swimmer
     from .plotting.geometry import plot_body_frame_curl, plot_curl
 
-    if not 11 <= n <= 2001:
-        raise ValueError(f"n must be in [11, 2001], got {n}")
-    names = [x.strip() for x in loops.split(",") if x.strip()]
-    lps = [(name, resolve_loop(name)) for name in names]
-    grid = curl_map(n=n)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    plot_curl(grid, lps).savefig(out / "curl.png", dpi=130)
-    _write_json(out / "curl.json", grid.to_dict(include_arrays=False))
-    body = body_frame_curl(default_swimmer()[0])
-    plot_body_frame_curl(body).savefig(out / "curl_body.png", dpi=130)
-    _write_json(out / "curl_body.json", body.to_dict())
-    click.echo(f"wrote curl.png, curl_body.png, curl.json and curl_body.json to {out}")
+    _integer("--n", n, 11, 2001)
+    lps = _loops_option(loops)
+    outs = _Outputs(out_dir)
+    grid, body = _work(lambda p: (curl_map(n=n), body_frame_curl(default_swimmer()[0])),
+                       "curl J")
+    with outs:
+        _savefig(plot_curl(grid, lps), outs.path("curl.png"), dpi=130)
+        _write_json(outs.path("curl.json"), grid.to_dict(include_arrays=False))
+        _savefig(plot_body_frame_curl(body), outs.path("curl_body.png"), dpi=130)
+        _write_json(outs.path("curl_body.json"), body.to_dict())
+    click.echo(f"wrote {', '.join(outs.names)} to {outs.dir}")
 
 
 @geometry_group.command("synthesize", context_settings=CONTEXT)
 @click.option("--loop", "loop", default="red", show_default=True,
               help="red, black, or a CSV/JSON file of theta1, theta2 samples over one cycle.")
 @click.option("--cutoff", type=float, default=1.0, show_default=True,
-              help="Low-pass cutoff (harmonics kept) of the paper's filtering.")
+              help="Low-pass cutoff (harmonics kept, 1 to 100) of the paper's filtering.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="magswim-out/geometry",
               show_default=True)
 def geometry_synthesize_cmd(loop, cutoff, out_dir) -> None:
     """Field u = H^-1 theta_dot for a loop: singular crossings, filtered input, Stokes vs
-    simulated displacement (synthesize_LOOP.png/.json)."""
-    from .geometry import synthesize_loop
+    simulated displacement (synthesize_LOOP.png/.json, control_LOOP.png)."""
+    from .geometry import resolve_loop, synthesize_loop
     from .plotting.geometry import plot_control, plot_loop_report
 
-    rep = synthesize_loop(loop, cutoff=cutoff)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    _number("--cutoff", cutoff, ge=1, le=100)
+    try:
+        resolve_loop(loop)
+    except ValueError as exc:
+        raise ValueError(f"--loop: {exc}") from None
+    outs = _Outputs(out_dir)
+    rep = _work(lambda p: synthesize_loop(loop, cutoff=cutoff), "synthesis")
     stem = Path(loop).stem if loop not in ("red", "black") else loop
-    plot_loop_report(rep).savefig(out / f"synthesize_{stem}.png", dpi=120)
-    plot_control(rep.synthesis).savefig(out / f"control_{stem}.png", dpi=120)
-    d = rep.to_dict()
-    _write_json(out / f"synthesize_{stem}.json", d)
-    click.echo(f"wrote synthesize_{stem}.png, control_{stem}.png and synthesize_{stem}.json "
-               f"to {out}")
+    with outs:
+        _savefig(plot_loop_report(rep), outs.path(f"synthesize_{stem}.png"))
+        _savefig(plot_control(rep.synthesis), outs.path(f"control_{stem}.png"))
+        _write_json(outs.path(f"synthesize_{stem}.json"), rep.to_dict())
+    click.echo(f"wrote {', '.join(outs.names)} to {outs.dir}")
 
 
 @geometry_group.command("search", context_settings=CONTEXT)
 @click.option("--direction", default="x", show_default=True,
-              help="Wanted displacement direction: x, y, -x, an angle in degrees like 30deg, "
-                   "or a vector 'dx,dy'.")
+              help="Wanted displacement direction: x, y, -x, -y, an angle with its unit like "
+                   "30deg or 0.5rad, or a vector like 1,1.")
 @click.option("--modes", "n_modes", type=int, default=0, show_default=True,
-              help="Extra Fourier modes beyond the ellipse.")
-@click.option("--starts", "n_starts", type=int, default=8, show_default=True)
+              help="Extra Fourier modes beyond the ellipse (0 to 8).")
+@click.option("--starts", "n_starts", type=int, default=8, show_default=True,
+              help="Random starts (1 to 1000).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="magswim-out/geometry",
               show_default=True)
 def geometry_search_cmd(direction, n_modes, n_starts, out_dir) -> None:
     """Loops that maximise displacement per cycle along a direction, |u| bounded
     (search.png, search.json)."""
     from .geometry import curl_map, search
+    from .geometry.search import parse_direction
     from .plotting.geometry import plot_curl
 
-    if n_modes < 0 or n_starts < 1:
-        raise ValueError(f"modes must be >= 0 and starts >= 1, got {n_modes}, {n_starts}")
-    res = search(direction, n_modes=n_modes, n_starts=n_starts)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    plot_curl(curl_map(n=241), [("best", res.loop)]).savefig(out / "search.png", dpi=120)
-    _write_json(out / "search.json", res.to_dict())
-    click.echo(f"wrote search.png and search.json to {out}")
+    d = parse_direction(direction, unitless="error", name="--direction")
+    _integer("--modes", n_modes, 0, 8)
+    _integer("--starts", n_starts, 1, 1000)
+    outs = _Outputs(out_dir)
+    res, grid = _work(lambda p: (search(d, n_modes=n_modes, n_starts=n_starts),
+                                 curl_map(n=241)), "loop search")
+    with outs:
+        _savefig(plot_curl(grid, [("best", res.loop)]), outs.path("search.png"))
+        _write_json(outs.path("search.json"), res.to_dict())
+    angle = math.degrees(math.atan2(d[1], d[0]))
+    click.echo(f"direction {angle:.4g} deg: {res.along * 1e3:.4g} mm per cycle; wrote "
+               f"{', '.join(outs.names)} to {outs.dir}")
 
 
-def _cell_progress():
-    """A rich progress bar for sweeps: cells done / total, rate, elapsed and time left."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    return Progress(
-        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-        TextColumn("cells"),
-        TextColumn("{task.fields[rate]}"), TimeElapsedColumn(), TimeRemainingColumn(),
-    )
-
-
-def _out(out_dir) -> Path:
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    return out
-
-
-def _savefig(fig_or_ax, path: Path) -> None:
-    """Save a Figure, or the figure of an Axes (the analysis plots return Axes)."""
-    fig = fig_or_ax if hasattr(fig_or_ax, "savefig") else fig_or_ax.figure
-    fig.savefig(path, dpi=120)
+# ------------------------------------------------------------------------ analysis
+_B0_RANGE = {"gt": 0, "le": 1000, "unit": "mT"}
+_FREQ_RANGE = {"gt": 0, "le": 1e4, "unit": "Hz"}
 
 
 def _paper_swimmer_opts(f):
     f = click.option("--mn", "mn", type=float, default=0.1, show_default=True,
-                     help="Magneto-viscous number of link 1 at B0 and the frequency.")(f)
+                     help="Magneto-viscous number of link 1 at --b0-mt and --freq-hz.")(f)
     f = click.option("--ratio", "ratio", type=float, default=2.0, show_default=True,
                      help="Magnetisation ratio c2/c1.")(f)
     f = click.option("--b0-mt", "b0_mT", type=float, default=3.0, show_default=True,
@@ -279,16 +791,26 @@ def _paper_swimmer_opts(f):
     return f
 
 
+def _mn_warning(mn: float, b0_mT: float, freq_Hz: float, freq_flag: str = "--freq-hz") -> None:
+    """Warn when Mn_1 (held fixed) at a field or frequency other than the paper's 3 mT, 1 Hz
+    changes the magnetisation."""
+    factor = freq_Hz / (b0_mT / 3.0)
+    if abs(factor - 1.0) > 1e-9:
+        _warn(_command_path(), f"--mn {mn:g} is Mn_1 at --b0-mt {b0_mT:g} and {freq_flag} "
+                               f"{freq_Hz:g}, so the magnetisation is {factor:.4g}x that of "
+                               f"the swimmer with Mn_1 = {mn:g} at 3 mT, 1 Hz")
+
+
 def _paper_setup(mn, ratio, b0_mT, freq_Hz):
     from .fields import classic
     from .presets import paper_swimmer
 
-    for name, v in (("mn", mn), ("b0-mt", b0_mT), ("freq-hz", freq_Hz)):
-        if not (v > 0 and np.isfinite(v)):
-            raise ValueError(f"{name} must be > 0, got {v}")
-    if not ratio >= 0:
-        raise ValueError(f"ratio must be >= 0, got {ratio}")
-    w = 2 * np.pi * freq_Hz
+    _number("--mn", mn, gt=0)
+    _number("--ratio", ratio, ge=0)
+    _number("--b0-mt", b0_mT, **_B0_RANGE)
+    _number("--freq-hz", freq_Hz, **_FREQ_RANGE)
+    _mn_warning(mn, b0_mT, freq_Hz)
+    w = 2 * math.pi * freq_Hz
     sw = paper_swimmer(magnetoviscous=mn, magnetization_ratio=ratio, b0=b0_mT * 1e-3, omega=w)
     return sw, classic(b0_mT * 1e-3, w)
 
@@ -302,32 +824,56 @@ def _paper_setup(mn, ratio, b0_mT, freq_Hz):
 def stability_cmd(mn, ratio, b0_mT, freq_Hz, scan, out_dir) -> None:
     """Periodic orbit (fixed point of the stroboscopic map), Floquet multipliers and the
     harmonics of each link; with the paper's defaults, the fit to the red loop and the
-    comparison with the paper's multipliers (stability.json, scan.png)."""
+    comparison with the paper's multipliers (stability.json; with --scan PARAM also
+    scan_PARAM.png)."""
+    import numpy as np
+
     from . import analysis
     from .plotting.analysis import plot_stability_scan
 
     sw, u = _paper_setup(mn, ratio, b0_mT, freq_Hz)
-    out = _out(out_dir)
-    res = analysis.floquet(sw, u)
-    data = {"floquet": res.to_dict()}
-    if (mn, ratio, b0_mT, freq_Hz) == (0.1, 2.0, 3.0, 1.0):
-        data["paper"] = analysis.compare_with_paper()
-    if scan != "none":
+    outs = _Outputs(out_dir)
+
+    def compute(progress):
+        data = {"floquet": analysis.floquet(sw, u).to_dict()}
+        if (mn, ratio, b0_mT, freq_Hz) == (0.1, 2.0, 3.0, 1.0):
+            data["paper"] = analysis.compare_with_paper()
+        sc = None
         if scan == "mn":
             sc = analysis.scan_magnetoviscous(np.geomspace(0.02, 2.0, 25),
                                               magnetization_ratio=ratio)
         elif scan == "ratio":
             sc = analysis.scan_magnetization_ratio(np.linspace(0.0, 4.0, 25), magnetoviscous=mn)
-        else:
+        elif scan == "freq":
             sc = analysis.scan_frequency(sw, 2 * np.pi * np.geomspace(0.1, 10, 25),
                                          b0=b0_mT * 1e-3)
-        _savefig(plot_stability_scan(sc, logx=scan != "ratio"), out / f"scan_{scan}.png")
-        data["scan"] = sc.to_dict()
-    _write_json(out / "stability.json", data)
+        if sc is not None:
+            data["scan"] = sc.to_dict()
+        return data, sc
+
+    data, sc = _work(compute, "stability")
+    with outs:
+        if sc is not None:
+            _savefig(plot_stability_scan(sc, logx=scan != "ratio"), outs.path(f"scan_{scan}.png"))
+        _write_json(outs.path("stability.json"), data)
     fd = data["floquet"]
     mus = ", ".join(f"{m:.4g}" for m in fd["multipliers_abs"])
-    click.echo(f"|Floquet multipliers| = {mus} ({fd['classification']}); wrote stability.json "
-               f"to {out}")
+    click.echo(f"|Floquet multipliers| = {mus} ({fd['classification']}); wrote "
+               f"{', '.join(outs.names)} to {outs.dir}")
+
+
+def _branch_end(br, parameter: str, units: str, points: int, lo: float, hi: float) -> str:
+    """Why the continuation stopped, in the command's terms (none of these is a failure)."""
+    last = f"{parameter} = {br.values[-1]:.6g}{' ' + units if units != '-' else ''}"
+    msg = br.message
+    if msg.startswith("reached max_points"):
+        return f"stopped after --points {points} at {last}"
+    if "left bounds" in msg:
+        return f"reached the end of [--lo, --hi] = [{lo:g}, {hi:g}] at {last}"
+    if msg.startswith("corrector failed"):
+        return (f"the branch ends at {last}: no next point converged down to the smallest "
+                f"step ({msg.split('ds_min', 1)[-1].strip(' =')})")
+    return msg
 
 
 @main.command("continue", context_settings=CONTEXT)
@@ -349,7 +895,7 @@ def stability_cmd(mn, ratio, b0_mT, freq_Hz, scan, out_dir) -> None:
               help="Stop below this [default: 0.05, or 0.01 Hz].")
 @click.option("--hi", type=float, default=None, help="Stop above this [default: 2, or 10 Hz].")
 @click.option("--points", type=int, default=40, show_default=True,
-              help="Branch points at most.")
+              help="Branch points at most (2 to 10000).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False),
               default="magswim-out/continue", show_default=True)
 def continue_cmd(parameter, field_kind, ratio, mn_ref, b0_mT, start, lo, hi, points,
@@ -364,14 +910,17 @@ def continue_cmd(parameter, field_kind, ratio, mn_ref, b0_mT, start, lo, hi, poi
     from .plotting.analysis import plot_branch
     from .presets import paper_swimmer
 
-    if not (np.isfinite(ratio) and ratio >= 0):
-        raise ValueError(f"ratio must be >= 0, got {ratio}")
+    _number("--ratio", ratio, ge=0)
+    _integer("--points", points, 2, 10000)
     d_start, d_lo, d_hi = (0.6, 0.05, 2.0) if parameter == "mn" else (0.1, 0.01, 10.0)
     start = d_start if start is None else start
     lo = d_lo if lo is None else lo
     hi = d_hi if hi is None else hi
+    for name, v in (("--start", start), ("--lo", lo), ("--hi", hi)):
+        _number(name, v, gt=0, **({"le": 1e4, "unit": "Hz"} if parameter == "freq" else {}))
     if not 0 < lo <= start <= hi:
-        raise ValueError(f"need 0 < lo <= start <= hi, got lo={lo}, start={start}, hi={hi}")
+        raise ValueError(f"--lo, --start, --hi: need 0 < lo <= start <= hi, got lo={lo:g}, "
+                         f"start={start:g}, hi={hi:g}")
 
     def field(b0, w):
         if field_kind == "rotating":
@@ -386,38 +935,37 @@ def continue_cmd(parameter, field_kind, ratio, mn_ref, b0_mT, start, lo, hi, poi
 
         name, units, direction = "Mn_1", "-", -1
     else:
-        for nm, v in (("mn", mn_ref), ("b0-mt", b0_mT)):
-            if not (v > 0 and np.isfinite(v)):
-                raise ValueError(f"{nm} must be > 0, got {v}")
+        _number("--mn", mn_ref, gt=0)
+        _number("--b0-mt", b0_mT, **_B0_RANGE)
+        _mn_warning(mn_ref, b0_mT, 1.0, freq_flag="a frequency of")
         b0 = b0_mT * 1e-3
         sw = paper_swimmer(magnetoviscous=mn_ref, magnetization_ratio=ratio, b0=b0,
-                           omega=2 * np.pi)
+                           omega=2 * math.pi)
 
         def make(f_hz):
-            return sw, field(b0, 2 * np.pi * f_hz)
+            return sw, field(b0, 2 * math.pi * f_hz)
 
         name, units, direction = "frequency", "Hz", +1
-    out = _out(out_dir)
-    from rich.progress import Progress
-
-    with Progress(transient=True) as bar:
-        task = bar.add_task("continuation (points)", total=points)
-        br = analysis.continue_orbit(
-            make, start, parameter=name, units=units, bounds=(lo, hi), direction=direction,
-            max_points=points,
-            progress=lambda done, total: bar.update(task, completed=done, total=total))
-    _savefig(plot_branch(br), out / "branch.png")
-    _write_json(out / "branch.json", br.to_dict())
+    outs = _Outputs(out_dir)
+    br = _work(lambda progress: analysis.continue_orbit(
+        make, start, parameter=name, units=units, bounds=(lo, hi), direction=direction,
+        max_points=points, progress=progress), "continuation", kind="count", unit="points")
+    with outs:
+        _savefig(plot_branch(br), outs.path("branch.png"))
+        _write_json(outs.path("branch.json"), br.to_dict())
     folds = ", ".join(f"{f.value:.6g}" for f in br.folds) or "none"
-    click.echo(f"{len(br)} points, folds at {name} = {folds} {units} ({br.message}); wrote "
-               f"branch.png and branch.json to {out}")
+    unit = f" {units}" if units != "-" else ""
+    click.echo(f"{len(br)} points, folds at {name} = {folds}{unit}; "
+               f"{_branch_end(br, name, units, points, lo, hi)}")
+    click.echo(f"wrote {', '.join(outs.names)} to {outs.dir}")
 
 
 @main.command("basins", context_settings=CONTEXT)
 @_paper_swimmer_opts
 @click.option("--n", "n", type=int, default=21, show_default=True,
-              help="Initial orientations per axis over [-pi, pi]^2.")
-@click.option("--periods", type=int, default=40, show_default=True)
+              help="Initial orientations per axis over [-pi, pi]^2 (2 to 400).")
+@click.option("--periods", type=int, default=40, show_default=True,
+              help="Forcing periods simulated from each start (2 to 100000).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False),
               default="magswim-out/basins", show_default=True)
 def basins_cmd(mn, ratio, b0_mT, freq_Hz, n, periods, out_dir) -> None:
@@ -427,31 +975,38 @@ def basins_cmd(mn, ratio, b0_mT, freq_Hz, n, periods, out_dir) -> None:
     from .plotting.analysis import plot_basins, plot_limit_cycles
     from .presets import PAPER
 
-    if not 2 <= n <= 400 or periods < 2:
-        raise ValueError(f"n must be in [2, 400] and periods >= 2, got {n}, {periods}")
+    _integer("--n", n, 2, 400)
+    _integer("--periods", periods, 2, 100000)
     sw, u = _paper_setup(mn, ratio, b0_mT, freq_Hz)
-    out = _out(out_dir)
-    res = analysis.basins(sw, u, n=n, periods=periods)
-    _savefig(plot_basins(res), out / "basins.png")
-    _savefig(plot_limit_cycles(analysis.phase_portrait(sw, u), paper_loop=PAPER.red_loop),
-             out / "limit_cycles.png")
-    _write_json(out / "basins.json", res.to_dict())
-    click.echo(f"wrote basins.png, limit_cycles.png and basins.json to {out}")
+    outs = _Outputs(out_dir)
+    res, portrait = _work(lambda p: (analysis.basins(sw, u, n=n, periods=periods),
+                                     analysis.phase_portrait(sw, u)), "basins")
+    with outs:
+        _savefig(plot_basins(res), outs.path("basins.png"))
+        _savefig(plot_limit_cycles(portrait, paper_loop=PAPER.red_loop),
+                 outs.path("limit_cycles.png"))
+        _write_json(outs.path("basins.json"), res.to_dict())
+    click.echo(f"wrote {', '.join(outs.names)} to {outs.dir}")
 
 
+# ------------------------------------------------------------------------ design
 @main.group("design", context_settings=CONTEXT)
 def design_group() -> None:
     """Magnetisation design (paper, section IV-C)."""
 
 
 @design_group.command("sweep", context_settings=CONTEXT)
-@click.option("--n", "n", type=int, default=40, show_default=True, help="Grid points per axis.")
+@click.option("--n", "n", type=int, default=40, show_default=True,
+              help="Grid points per axis (2 to 1000).")
 @click.option("--c-max", type=float, default=1.0, show_default=True,
-              help="Largest magneto-viscous number c_i on the grid.")
+              help="Largest magneto-viscous number c_i on the grid (> 0.02, at most 100).")
 @click.option("--max-ratio", type=float, default=2.0, show_default=True,
-              help="Fabrication limit on c2/c1 (the paper: 2); 0 for none.")
-@click.option("--periods", type=int, default=20, show_default=True)
-@click.option("--store", default=None, help="zarr store: resumable, each chunk written once.")
+              help="Fabrication limit on c2/c1 (the paper: 2), >= 1; 0 for none.")
+@click.option("--periods", type=int, default=20, show_default=True,
+              help="Forcing periods per cell (2 to 10000).")
+@click.option("--store", default=None,
+              help="zarr store (a folder): resumable, each chunk written once; an interrupted "
+                   "sweep resumes from it.")
 @click.option("--scheduler", default=None,
               help="Run on Dask: 'local' (LocalCluster) or tcp://HOST:PORT.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False),
@@ -459,57 +1014,74 @@ def design_group() -> None:
 def design_sweep_cmd(n, c_max, max_ratio, periods, store, scheduler, out_dir) -> None:
     """Brute-force (c1, c2) sweep of the steady per-cycle displacement under (1, sin wt), with
     local refinement (design_sweep.png, design_sweep.json)."""
+    import numpy as np
+
     from .design import sweep_magnetizations
     from .plotting.analysis import plot_design_heatmap
 
-    if not 2 <= n <= 1000 or not c_max > 0.02:
-        raise ValueError(f"n must be in [2, 1000] and c-max > 0.02, got {n}, {c_max}")
+    _integer("--n", n, 2, 1000)
+    _number("--c-max", c_max, gt=0.02, le=100)
+    mr = float(max_ratio)
+    if not (mr == 0 or (math.isfinite(mr) and mr >= 1)):
+        raise ValueError(f"--max-ratio must be 0 (no limit) or >= 1 and finite, got {_show(mr)}")
+    _integer("--periods", periods, 2, 10000)
+    if store is not None:
+        _check_writable(store, "--store")
+    if scheduler is not None and not (scheduler in ("local", "processes", "serial")
+                                      or scheduler.startswith("tcp://")):
+        raise ValueError(f"--scheduler must be 'local' or tcp://HOST:PORT, got {scheduler!r}")
     grid = np.linspace(0.02, c_max, n)
-    out = _out(out_dir)
-    with _cell_progress() as bar:
-        task = bar.add_task("sweep", total=n * n, rate="")
-        tic = time.monotonic()
-
-        def progress(done, total):
-            rate = done / max(time.monotonic() - tic, 1e-9)
-            bar.update(task, completed=done, total=total, rate=f"{rate:,.0f} cells/s")
-
-        res = sweep_magnetizations(grid, grid, max_ratio=max_ratio or None, periods=periods,
-                                   store=store, scheduler=scheduler, progress=progress)
-    _savefig(plot_design_heatmap(res), out / "design_sweep.png")
-    _write_json(out / "design_sweep.json", res.to_dict())
-    click.echo(f"wrote design_sweep.png and design_sweep.json to {out}")
+    outs = _Outputs(out_dir)
+    res = _work(lambda progress: sweep_magnetizations(
+        grid, grid, max_ratio=mr or None, periods=periods, store=store, scheduler=scheduler,
+        progress=progress), "sweep", kind="count", unit="cells")
+    with outs:
+        _savefig(plot_design_heatmap(res), outs.path("design_sweep.png"))
+        _write_json(outs.path("design_sweep.json"), res.to_dict())
+    click.echo(f"wrote {', '.join(outs.names)} to {outs.dir}")
 
 
 @main.command("response", context_settings=CONTEXT)
 @_paper_swimmer_opts
 @click.option("--kind", type=click.Choice(["frequency", "amplitude"]), default="frequency",
               show_default=True)
-@click.option("--min", "vmin", type=float, default=None, help="Lowest Hz (or mT).")
-@click.option("--max", "vmax", type=float, default=None, help="Highest Hz (or mT).")
-@click.option("--n", "n", type=int, default=30, show_default=True)
+@click.option("--min", "vmin", type=float, default=None,
+              help="Lowest Hz (or mT) [default: 0.1 Hz, or 0.5 mT].")
+@click.option("--max", "vmax", type=float, default=None,
+              help="Highest Hz (or mT) [default: 10 Hz, or 30 mT].")
+@click.option("--n", "n", type=int, default=30, show_default=True,
+              help="Values, log-spaced (3 to 10000).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False),
               default="magswim-out/response", show_default=True)
 def response_cmd(mn, ratio, b0_mT, freq_Hz, kind, vmin, vmax, n, out_dir) -> None:
     """Per-cycle displacement and mean speed against frequency or amplitude; the best value and
-    the step-out (response.png, response.json)."""
+    the step-out (response_KIND.png, response_KIND.json)."""
+    import numpy as np
+
     from .design import amplitude_response, frequency_response
     from .plotting.analysis import plot_response
 
     sw, _ = _paper_setup(mn, ratio, b0_mT, freq_Hz)
+    rng = _FREQ_RANGE if kind == "frequency" else _B0_RANGE
     lo = vmin if vmin is not None else (0.1 if kind == "frequency" else 0.5)
     hi = vmax if vmax is not None else (10.0 if kind == "frequency" else 30.0)
-    if not 0 < lo < hi or n < 3:
-        raise ValueError(f"need 0 < min < max and n >= 3, got min={lo}, max={hi}, n={n}")
+    _number("--min", lo, **rng)
+    _number("--max", hi, **rng)
+    _integer("--n", n, 3, 10000)
+    if not lo < hi:
+        raise ValueError(f"--min and --max: need 0 < min < max, got min={lo:g}, max={hi:g}")
     vals = np.geomspace(lo, hi, n)
+    outs = _Outputs(out_dir)
     if kind == "frequency":
-        curve = frequency_response(sw, 2 * np.pi * vals, b0=b0_mT * 1e-3)
+        curve = _work(lambda p: frequency_response(sw, 2 * np.pi * vals, b0=b0_mT * 1e-3),
+                      "frequency response")
     else:
-        curve = amplitude_response(sw, vals * 1e-3, omega=2 * np.pi * freq_Hz)
-    out = _out(out_dir)
-    _savefig(plot_response(curve), out / f"response_{kind}.png")
-    _write_json(out / f"response_{kind}.json", curve.to_dict())
-    click.echo(f"wrote response_{kind}.png and .json to {out}")
+        curve = _work(lambda p: amplitude_response(sw, vals * 1e-3, omega=2 * np.pi * freq_Hz),
+                      "amplitude response")
+    with outs:
+        _savefig(plot_response(curve), outs.path(f"response_{kind}.png"))
+        _write_json(outs.path(f"response_{kind}.json"), curve.to_dict())
+    click.echo(f"wrote {', '.join(outs.names)} to {outs.dir}")
 
 
 @main.command("selectivity", context_settings=CONTEXT)
@@ -517,30 +1089,37 @@ def response_cmd(mn, ratio, b0_mT, freq_Hz, kind, vmin, vmax, n, out_dir) -> Non
               help="Mn_1 of swimmer A at 3 mT, 1 Hz.")
 @click.option("--mn-b", type=float, default=0.4, show_default=True,
               help="Mn_1 of swimmer B at 3 mT, 1 Hz.")
-@click.option("--n", "n", type=int, default=12, show_default=True, help="Grid per axis.")
+@click.option("--n", "n", type=int, default=12, show_default=True,
+              help="Grid per axis (3 to 400).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False),
               default="magswim-out/selectivity", show_default=True)
 def selectivity_cmd(mn_a, mn_b, n, out_dir) -> None:
     """Fields (frequency, amplitude) that move one swimmer and hold the other
     (selectivity.png, selectivity.json)."""
+    import numpy as np
+
     from .design import selectivity
     from .plotting.analysis import plot_selectivity
     from .presets import paper_swimmer
 
-    if not (mn_a > 0 and mn_b > 0) or n < 3:
-        raise ValueError(f"mn-a and mn-b must be > 0 and n >= 3, got {mn_a}, {mn_b}, {n}")
+    _number("--mn-a", mn_a, gt=0)
+    _number("--mn-b", mn_b, gt=0)
+    _integer("--n", n, 3, 400)
     a = paper_swimmer(magnetoviscous=mn_a)
     b = paper_swimmer(magnetoviscous=mn_b)
-    res = selectivity(a, b, 2 * np.pi * np.geomspace(0.2, 20, n), np.geomspace(0.5e-3, 20e-3, n))
-    out = _out(out_dir)
-    _savefig(plot_selectivity(res), out / "selectivity.png")
-    _write_json(out / "selectivity.json", res.to_dict())
-    click.echo(f"wrote selectivity.png and selectivity.json to {out}")
+    outs = _Outputs(out_dir)
+    res = _work(lambda p: selectivity(a, b, 2 * np.pi * np.geomspace(0.2, 20, n),
+                                      np.geomspace(0.5e-3, 20e-3, n)), "selectivity")
+    with outs:
+        _savefig(plot_selectivity(res), outs.path("selectivity.png"))
+        _write_json(outs.path("selectivity.json"), res.to_dict())
+    click.echo(f"wrote {', '.join(outs.names)} to {outs.dir}")
 
 
+# ------------------------------------------------------------------------ planning
 class _Length(click.ParamType):
-    """A length with an optional unit: ``5mm``, ``0.5cm``, ``5e-3m``, ``300um``; bare numbers are
-    millimetres. Converts to metres."""
+    """A length with an optional unit: 5mm, 0.5cm, 5e-3m, 300um; bare numbers are millimetres.
+    Converts to metres."""
 
     name = "length"
     _units = {"um": 1e-6, "mm": 1e-3, "cm": 1e-2, "m": 1.0}
@@ -559,7 +1138,7 @@ class _Length(click.ParamType):
             v = float(num) * scale
         except ValueError:
             self.fail(f"{value!r} is not a length like 5mm, 0.5cm or 300um", param, ctx)
-        if not (v > 0 and np.isfinite(v)):
+        if not (v > 0 and math.isfinite(v)):
             self.fail(f"{value!r} must be a positive length", param, ctx)
         return v
 
@@ -567,26 +1146,23 @@ class _Length(click.ParamType):
 LENGTH = _Length()
 
 
-def _plan_outputs(plan, out: Path, stem: str, export_rate: float | None, animate_path) -> list:
+def _plan_outputs(plan, outs: _Outputs, stem: str, export_rate: float | None,
+                  anim: str | None) -> None:
     from .planning import export_csv
     from .plotting.planning import animate_plan, plot_plan
 
-    plot_plan(plan).savefig(out / f"{stem}.png", dpi=120)
-    _write_json(out / f"{stem}.json", plan.to_dict())
-    written = [f"{stem}.png", f"{stem}.json"]
+    _savefig(plot_plan(plan), outs.path(f"{stem}.png"))
+    _write_json(outs.path(f"{stem}.json"), plan.to_dict())
     if export_rate:
-        export_csv(plan, out / f"{stem}_waveform.csv", export_rate)
-        written.append(f"{stem}_waveform.csv")
-    if animate_path:
-        animate_plan(plan, out / Path(animate_path).name, max_frames=150)
-        written.append(Path(animate_path).name)
-    return written
+        export_csv(plan, outs.path(f"{stem}_waveform.csv"), export_rate)
+    if anim:
+        animate_plan(plan, outs.path(anim), max_frames=150)
 
 
 def _plan_options(f):
     f = click.option("--export-rate", type=float, default=None,
                      help="Also write the field schedule as CSV (t, Bx, By) at this sample "
-                          "rate [Hz] for the coil driver.")(f)
+                          "rate [Hz, 1 to 1e5] for the coil driver.")(f)
     f = click.option("--animate", "animate_path", default=None,
                      help="Also write an animation (.mp4 or .gif).")(f)
     f = click.option("--out", "out_dir", type=click.Path(file_okay=False),
@@ -600,16 +1176,20 @@ def plan_group() -> None:
     predicted trajectory and tracking-error metrics (paper's swimmer, 3 mT, 1 Hz)."""
 
 
-def _finish_plan(plan, out_dir, stem, export_rate, animate_path):
-    if export_rate is not None and not 1 <= export_rate <= 1e5:
-        raise ValueError(f"export-rate must be in [1, 1e5] Hz, got {export_rate}")
-    out = _out(out_dir)
-    written = _plan_outputs(plan, out, stem, export_rate, animate_path)
+def _run_plan(make: Callable, out_dir, stem, export_rate, animate_path) -> None:
+    """Check the common options, plan (``make()``) and write the outputs."""
+    if export_rate is not None:
+        _number("--export-rate", export_rate, ge=1, le=1e5, unit="Hz")
+    anim = _animation_name("--animate", animate_path)
+    outs = _Outputs(out_dir)
+    plan = _work(lambda p: make(), "planning")
+    with outs:
+        _plan_outputs(plan, outs, stem, export_rate, anim)
     m = plan.to_dict()["metrics"]
     click.echo(f"max cross-track {m['max_cross_track_m'] * 1e3:.3f} mm, RMS "
                f"{m['rms_cross_track_m'] * 1e3:.3f} mm, arrival error "
                f"{m['arrival_error_m'] * 1e3:.3f} mm, time {m['total_time_s']:.1f} s")
-    click.echo(f"wrote {', '.join(written)} to {out}")
+    click.echo(f"wrote {', '.join(outs.names)} to {outs.dir}")
 
 
 @plan_group.command("rectangle", context_settings=CONTEXT)
@@ -620,31 +1200,39 @@ def plan_rectangle_cli(side, height, out_dir, animate_path, export_rate) -> None
     """A rectangle by turning the field by pi/2 at planned switching times (eq. 14)."""
     from .planning import plan_rectangle_cmd
 
-    _finish_plan(plan_rectangle_cmd(side, height), out_dir, "rectangle", export_rate,
-                 animate_path)
+    _run_plan(lambda: plan_rectangle_cmd(side, height), out_dir, "rectangle", export_rate,
+              animate_path)
 
 
 @plan_group.command("arc", context_settings=CONTEXT)
 @click.option("--radius", type=LENGTH, default="3mm", show_default=True)
-@click.option("--sweep-deg", type=float, default=90.0, show_default=True)
+@click.option("--sweep-deg", type=float, default=90.0, show_default=True,
+              help="Swept angle [deg], 0 < |sweep| <= 360, > 0 counter-clockwise.")
 @_plan_options
 def plan_arc_cli(radius, sweep_deg, out_dir, animate_path, export_rate) -> None:
     """An arc of a circle by a slowly rotating field."""
     from .planning import plan_arc_cmd
 
-    _finish_plan(plan_arc_cmd(radius, np.radians(sweep_deg)), out_dir, "arc", export_rate,
-                 animate_path)
+    s = _number("--sweep-deg", sweep_deg, ge=-360, le=360, unit="deg")
+    if s == 0:
+        raise ValueError("--sweep-deg must be non-zero (0 < |sweep| <= 360 deg), got 0.0")
+    _run_plan(lambda: plan_arc_cmd(radius, math.radians(s)), out_dir, "arc", export_rate,
+              animate_path)
 
 
 @plan_group.command("turn", context_settings=CONTEXT)
-@click.option("--angle-deg", type=float, default=180.0, show_default=True)
+@click.option("--angle-deg", type=float, default=180.0, show_default=True,
+              help="Turn [deg], 0 < |angle| <= 720, > 0 counter-clockwise.")
 @_plan_options
 def plan_turn_cli(angle_deg, out_dir, animate_path, export_rate) -> None:
     """Turn in place: u_rot = R_(w_slow t) u_trans with w_slow = w/10."""
     from .planning import plan_turn_cmd
 
-    _finish_plan(plan_turn_cmd(np.radians(angle_deg)), out_dir, "turn", export_rate,
-                 animate_path)
+    a = _number("--angle-deg", angle_deg, ge=-720, le=720, unit="deg")
+    if a == 0:
+        raise ValueError("--angle-deg must be non-zero (0 < |angle| <= 720 deg), got 0.0")
+    _run_plan(lambda: plan_turn_cmd(math.radians(a)), out_dir, "turn", export_rate,
+              animate_path)
 
 
 @plan_group.command("path", context_settings=CONTEXT)
@@ -654,10 +1242,14 @@ def plan_turn_cli(angle_deg, out_dir, animate_path, export_rate) -> None:
 @_plan_options
 def plan_path_cli(waypoints, corner_radius, out_dir, animate_path, export_rate) -> None:
     """A path through waypoints from a CSV of x_mm, y_mm."""
-    from .planning import plan_path_file
+    from .planning import load_waypoints_csv, plan_path_file
 
-    _finish_plan(plan_path_file(waypoints, corner_radius=corner_radius or 0.0), out_dir, "path",
-                 export_rate, animate_path)
+    try:
+        load_waypoints_csv(waypoints)
+    except ValueError as exc:
+        raise ValueError(f"WAYPOINTS: {exc}") from None
+    _run_plan(lambda: plan_path_file(waypoints, corner_radius=corner_radius or 0.0), out_dir,
+              "path", export_rate, animate_path)
 
 
 @main.command("track", context_settings=CONTEXT)
@@ -674,17 +1266,19 @@ def track_cmd(closed_loop, compare, side, out_dir) -> None:
     from .planning import track
     from .plotting.planning import plot_tracking
 
-    res = track(closed_loop=closed_loop, compare=compare, side=side)
-    out = _out(out_dir)
-    plot_tracking(res).savefig(out / "track.png", dpi=120)
+    outs = _Outputs(out_dir)
+    res = _work(lambda p: track(closed_loop=closed_loop, compare=compare, side=side), "tracking")
     d = res.to_dict()
-    _write_json(out / "track.json", d)
+    with outs:
+        _savefig(plot_tracking(res), outs.path("track.png"))
+        _write_json(outs.path("track.json"), d)
     for name, r in ((k, d[k]) for k in ("open_loop", "closed_loop") if k in d):
         m = r.get("metrics", r)
         if "max_cross_track_m" in m:
             click.echo(f"{name}: max cross-track {m['max_cross_track_m'] * 1e3:.3f} mm, RMS "
                        f"{m['rms_cross_track_m'] * 1e3:.3f} mm")
-    click.echo(f"wrote track.png and track.json to {out}")
+    click.echo(f"wrote {', '.join(outs.names)} to {outs.dir}")
+
 
 
 @main.group("lab", context_settings=CONTEXT)
@@ -731,15 +1325,35 @@ def _fail(msg: str, code: int) -> None:
 @click.option("--record", type=click.Path(), default=None,
               help="Run record: a new .jsonl file, or a directory (one file per run).")
 @click.option("--debug", is_flag=True, default=False, help="Show the traceback of a failure.")
-def run_cmd(experiment, hil, virtual_clock, duration, record, debug) -> None:
+@click.option("--dashboard", is_flag=True, default=False,
+              help="Serve a live view of the run in the browser (camera, path, field, currents, "
+                   "state; STOP, PAUSE, RESUME) at the URL printed at start (needs the "
+                   "'dashboard' extra).")
+@click.option("--host", default=None,
+              help="With --dashboard: address to listen on (default 127.0.0.1; another host "
+                   "needs --allow-remote).")
+@click.option("--port", type=click.IntRange(0, 65535), default=None,
+              help="With --dashboard: TCP port (default 0: any free port).")
+@click.option("--allow-remote", is_flag=True, default=False,
+              help="With --dashboard: allow a --host that is not loopback (other machines can "
+                   "then reach the page; it stays token-protected, but plain HTTP).")
+def run_cmd(experiment, hil, virtual_clock, duration, record, debug, dashboard, host, port,
+            allow_remote) -> None:
     """Run an experiment (TOML; examples/configs/experiment.toml) in real time: field schedule
     or controller -> coils -> RoboClaw, camera -> tracker, with a run record.
 
+    With --dashboard a local web page shows the run live (the URL, with its access token, is
+    printed at start; `magswim runs view RECORD` replays a record in the same page).
+
     Exit codes: 0 success, 1 the run failed (fault, E-stop, over-current, lost link), 2 the
     configuration or the command line is wrong (nothing ran), 130 aborted (Ctrl-C, SIGTERM,
-    tracking not regained). Every failure ends in one line naming the cause and the record.
+    tracking not regained, STOP on the dashboard). Every failure ends in one line naming the
+    cause and the record.
     """
     import traceback
+
+    if not dashboard and (host is not None or port is not None or allow_remote):
+        _fail("--host, --port and --allow-remote need --dashboard", 2)
 
     try:
         from .lab.experiment import load_experiment, run_from_config
@@ -761,9 +1375,37 @@ def run_cmd(experiment, hil, virtual_clock, duration, record, debug) -> None:
         if debug:
             traceback.print_exc()
         _fail(f"configuration error: {exc}", 2)
+    server = monitor = None
+    if dashboard:
+        try:
+            from .lab.dashboard import DashboardMonitor, DashboardServer, require_extra
+
+            require_extra()
+        except ImportError as exc:
+            if debug:
+                raise
+            _fail(str(exc).splitlines()[0], 2)
+        monitor = DashboardMonitor()
+        try:
+            server = DashboardServer(monitor, host=host or "127.0.0.1", port=port or 0,
+                                     allow_remote=allow_remote,
+                                     warn=lambda line: click.echo(f"magswim run: {line}",
+                                                                  err=True))
+            url = server.start()
+        except (ValueError, OSError, RuntimeError) as exc:
+            if debug:
+                traceback.print_exc()
+            _fail(f"dashboard: {exc}", 2)
+        click.echo(f"dashboard: {url}")
     holder = {}
+
+    def on_start(exp) -> None:
+        holder.setdefault("exp", exp)
+        if monitor is not None:
+            exp.monitor = monitor
+
     try:
-        res = run_from_config(cfg, on_start=lambda e: holder.setdefault("exp", e))
+        res = run_from_config(cfg, on_start=on_start)
     except KeyboardInterrupt:  # Ctrl-C before the loop took over (warm-up, connect)
         _fail("aborted by Ctrl-C before the run started", 130)
     except ImportError as exc:
@@ -781,10 +1423,16 @@ def run_cmd(experiment, hil, virtual_clock, duration, record, debug) -> None:
         first = str(exc).splitlines()[0] if str(exc) else ""
         _fail(f"run fail: {type(exc).__name__}: {first}; record {where or '(none written)'}",
               1)
+    finally:
+        if server is not None:  # let open pages take the final state, then stop serving
+            time.sleep(1.0)
+            server.stop()
     j = res.jitter
     line = (f"run {res.status}: {res.n_samples} periods at {cfg.run.rate_hz:g} Hz, lateness "
             f"p99 {j.get('p99_ms', float('nan')):.3f} ms, max {j.get('max_ms', float('nan')):.3f}"
             f" ms; record {res.record}")
+    if server is not None:
+        click.echo(f"dashboard closed; replay with: magswim runs view {res.record}")
     if res.status == "success":
         click.echo(line)
         return
@@ -880,6 +1528,52 @@ def runs_plot_cmd(record, run_id, out_path) -> None:
         click.echo(f"wrote {dest}")
 
 
+@runs_group.command("view", context_settings=CONTEXT)
+@click.argument("record", type=click.Path())
+@click.option("--run", "run_id", default=None, help="Run id (a file may hold several).")
+@click.option("--host", default="127.0.0.1", show_default=True,
+              help="Address to listen on (another host than loopback needs --allow-remote).")
+@click.option("--port", type=click.IntRange(0, 65535), default=0, show_default=True,
+              help="TCP port (0: any free port).")
+@click.option("--allow-remote", is_flag=True, default=False,
+              help="Allow a --host that is not loopback (token-protected, plain HTTP).")
+def runs_view_cmd(record, run_id, host, port, allow_remote) -> None:
+    """Replay a run record in the browser: the live dashboard's page with a slider to scrub
+    through time (the URL, with its access token, is printed; Ctrl-C stops serving). Needs the
+    'dashboard' extra."""
+    runs = _one_run(record, run_id)
+    if len(runs) > 1:
+        raise click.BadParameter(f"{record!r} holds {len(runs)} runs; choose one with --run",
+                                 param_hint="RECORD")
+
+    def fail(msg: str) -> None:
+        click.echo(f"magswim runs view: {msg}", err=True)
+        raise SystemExit(2)
+
+    try:
+        from .lab.dashboard import DashboardServer, require_extra
+
+        require_extra()
+    except ImportError as exc:
+        fail(str(exc).splitlines()[0])
+    try:
+        server = DashboardServer(record=runs[0], host=host, port=port, allow_remote=allow_remote,
+                                 warn=lambda line: click.echo(f"magswim runs view: {line}",
+                                                              err=True))
+        url = server.start()
+    except (ValueError, OSError, RuntimeError) as exc:
+        fail(f"dashboard: {exc}")
+    click.echo(f"dashboard: {url}")
+    click.echo(f"replaying run {runs[0].run_id} ({runs[0].status}); Ctrl-C stops serving")
+    try:
+        server.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.stop()
+
+
+
 @main.command("reproduce", context_settings=CONTEXT)
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="magswim-out/reproduce",
               show_default=True, help="Output folder for figures and the report.")
@@ -887,21 +1581,36 @@ def runs_plot_cmd(record, run_id, out_path) -> None:
 def reproduce_cmd(out_dir, quick) -> None:
     """Regenerate the paper's figures and numbers with a report (report.html, report.md,
     numbers.json), side by side with the paper's values."""
-    from rich.progress import Progress
+    import shutil
+    import tempfile
+
+    import matplotlib
 
     from .reproduce import run_reproduction
 
+    matplotlib.use("Agg")  # the figures are drawn in the worker thread, for files only
+    outs = _Outputs(out_dir)
     cmd = "magswim reproduce" + (" --quick" if quick else "") + f" --out {out_dir}"
-    with Progress(transient=True) as bar:
-        task = bar.add_task("reproducing", total=1)
-
-        def progress(i, n, name):
-            bar.update(task, total=n, completed=i, description=name)
-
-        numbers = run_reproduction(out_dir, quick=quick, progress=progress, command=cmd)
+    # the report is written into a hidden folder inside --out and its files are moved to their
+    # places at the end (the report refers to its figures by name, relative to itself)
+    stage = Path(tempfile.mkdtemp(prefix=".reproduce-partial-", dir=outs.folder()))
+    try:
+        numbers = _work(lambda progress: run_reproduction(
+            stage, quick=quick, command=cmd,
+            progress=lambda i, n, name: progress(i, n, name)), "reproducing", kind="count",
+            unit="sections")
+        with outs:
+            for f in sorted(stage.iterdir()):
+                if f.is_file():
+                    f.replace(outs.path(f.name))
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        outs.discard()
+        raise
+    shutil.rmtree(stage, ignore_errors=True)
     n_rows = sum(len(s["rows"]) for s in numbers["sections"].values())
     click.echo(f"{len(numbers['sections'])} sections, {n_rows} compared values; wrote "
-               f"report.html, report.md and numbers.json to {out_dir}")
+               f"report.html, report.md and numbers.json to {outs.dir}")
 
 
 if __name__ == "__main__":  # pragma: no cover

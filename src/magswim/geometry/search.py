@@ -53,28 +53,89 @@ def reference_field(swimmer: Swimmer, omega: float, magnetoviscous: float = 0.1)
     return mn * float(swimmer.xi_n[0]) * float(swimmer.lengths[0]) ** 3 * w / mu1
 
 
-def parse_direction(direction) -> np.ndarray:
-    """A unit 2-vector from ``"x"``, ``"y"``, ``"-x"``, ``"-y"``, an angle [rad] or a vector."""
-    named = {"x": (1.0, 0.0), "+x": (1.0, 0.0), "-x": (-1.0, 0.0), "y": (0.0, 1.0),
-             "+y": (0.0, 1.0), "-y": (0.0, -1.0)}
-    if isinstance(direction, str):
-        key = direction.strip().lower()
-        if key in named:
-            return np.array(named[key])
+_NAMED_DIRECTIONS = {"x": (1.0, 0.0), "+x": (1.0, 0.0), "-x": (-1.0, 0.0), "y": (0.0, 1.0),
+                     "+y": (0.0, 1.0), "-y": (0.0, -1.0)}
+_ANGLE_UNITS = (("degrees", math.pi / 180), ("degree", math.pi / 180), ("deg", math.pi / 180),
+                ("\u00b0", math.pi / 180), ("radians", 1.0), ("rad", 1.0))
+
+
+def _unit_vector(name: str, a: float) -> np.ndarray:
+    if not math.isfinite(a):
+        raise ValueError(f"{name} angle must be finite, got {a}")
+    return np.array([math.cos(a), math.sin(a)])
+
+
+def _parse_direction_text(text: str, name: str, unitless: str) -> np.ndarray:
+    key = text.strip().lower()
+    if key in _NAMED_DIRECTIONS:
+        return np.array(_NAMED_DIRECTIONS[key])
+    forms = (f"{name} must be x, y, -x, -y, an angle with its unit (30deg, 0.5rad) or a "
+             f"vector dx,dy; got {text!r}")
+    if "," in key:
+        parts = [p.strip() for p in key.strip("()[] ").split(",")]
         try:
-            a = float(key)
+            vec = np.array([float(p) for p in parts])
         except ValueError:
-            raise ValueError(f"direction must be one of {sorted(named)}, an angle in radians or "
-                             f"a 2-vector; got {direction!r}") from None
-        return np.array([math.cos(a), math.sin(a)])
+            raise ValueError(forms) from None
+        if vec.shape != (2,) or not np.all(np.isfinite(vec)) or not np.any(vec):
+            raise ValueError(f"{name} vector must be two finite numbers, not both zero; got "
+                             f"{text!r}")
+        return vec / np.linalg.norm(vec)
+    for unit, scale in _ANGLE_UNITS:
+        if key.endswith(unit):
+            try:
+                return _unit_vector(name, float(key[: -len(unit)]) * scale)
+            except ValueError as exc:
+                if "finite" in str(exc):
+                    raise
+                raise ValueError(forms) from None
+    try:
+        a = float(key)
+    except ValueError:
+        raise ValueError(forms) from None
+    if not math.isfinite(a):
+        raise ValueError(f"{name} angle must be finite, got {text!r}")
+    if unitless != "rad":
+        raise ValueError(f"{name} {text!r} has no unit: write {text.strip()}deg for degrees "
+                         f"or {text.strip()}rad for radians")
+    return _unit_vector(name, a)
+
+
+def parse_direction(direction, *, unitless: str = "rad", name: str = "direction") -> np.ndarray:
+    """A unit 2-vector from a name, an angle or a vector.
+
+    Parameters
+    ----------
+    direction : str, float or (2,) array-like
+        ``"x"``, ``"+x"``, ``"-x"``, ``"y"``, ``"+y"``, ``"-y"``; an angle with its unit as text,
+        ``"30deg"``, ``"30°"``, ``"0.5rad"``; a vector as text, ``"dx,dy"`` (also in brackets);
+        a number, an angle [rad]; or a (2,) vector (any non-zero length).
+    unitless : {"rad", "error"}
+        How text holding a bare number (``"30"``) is read: as radians, like a number (the
+        default), or refused with a message asking for the unit (the command line, where a
+        bare 30 is easily meant as degrees).
+    name : str
+        Named in error messages (``"--direction"`` on the command line).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(2,)`` unit vector.
+
+    Raises
+    ------
+    ValueError
+        Anything else: an unknown name, a non-finite angle, a zero or malformed vector.
+    """
+    if unitless not in ("rad", "error"):
+        raise ValueError(f"unitless must be 'rad' or 'error', got {unitless!r}")
+    if isinstance(direction, str):
+        return _parse_direction_text(direction, name, unitless)
     arr = np.asarray(direction, dtype=float)
     if arr.ndim == 0:
-        a = float(arr)
-        if not math.isfinite(a):
-            raise ValueError(f"direction angle must be finite, got {a}")
-        return np.array([math.cos(a), math.sin(a)])
+        return _unit_vector(name, float(arr))
     if arr.shape != (2,) or not np.all(np.isfinite(arr)) or np.linalg.norm(arr) == 0:
-        raise ValueError(f"direction must be a non-zero finite 2-vector, got {direction!r}")
+        raise ValueError(f"{name} must be a non-zero finite 2-vector, got {direction!r}")
     return arr / np.linalg.norm(arr)
 
 
@@ -283,7 +344,8 @@ def search_loops(
     Parameters
     ----------
     swimmer : Swimmer (N = 2, single)
-    direction : "x", "y", "-x", "-y", angle [rad] or (2,) vector
+    direction : str, float or (2,) vector
+        As :func:`parse_direction`: ``"x"``, ``"-y"``, ``"30deg"``, ``"1,1"``, an angle [rad].
     omega : float [rad/s]
         Cycle frequency; the field bound refers to it (``u`` scales with ``omega``).
     u_max : float [T], optional
