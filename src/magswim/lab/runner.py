@@ -701,11 +701,11 @@ class Experiment:
         safe_ok = False
         health: dict = {}
         try:
-            if worker is not None:
-                worker.stop()
-            try:
+            try:  # coils to zero first, then wait for the camera thread
                 safe_ok = bool(self.driver.safe())
             finally:
+                if worker is not None:
+                    worker.stop()
                 fn = getattr(self.driver, "link_health", None)
                 if fn is not None:
                     try:
