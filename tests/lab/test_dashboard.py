@@ -81,15 +81,11 @@ def _as_a_user(exe: str, folder: Path) -> str:
 
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory):
-    pytest.importorskip("starlette")
-    pytest.importorskip("uvicorn")
-    sync_api = pytest.importorskip("playwright.sync_api")
+    import playwright.sync_api as sync_api  # the test extra installs it (and the dashboard's)
+
     exe = _chromium()
-    if exe is None:
-        msg = "no system Chromium (apt-get install -y chromium; .ci/run installs it)"
-        if os.environ.get("CI"):
-            pytest.fail(msg)
-        pytest.skip(msg)
+    if exe is None:  # a real browser is part of the test environment: never skipped
+        pytest.fail("no system Chromium: apt-get install -y chromium (.ci/run installs it)")
     exe = _as_a_user(exe, tmp_path_factory.mktemp("chromium"))
     pw = sync_api.sync_playwright().start()
     args = ["--no-sandbox"] if os.geteuid() == 0 else []
