@@ -492,7 +492,13 @@ def main() -> None:
 
     Exit codes: 0 success, 1 a failure while running, 2 bad input (nothing ran, nothing was
     written), 130 interrupted (Ctrl-C; unfinished outputs removed).
+
+    The first run after an install compiles the numerical kernels (cached for later runs); a
+    line on stderr says so, and one line per compiled kernel shows the progress.
     """
+    from ._compile import announce_compiles
+
+    announce_compiles()
 
 
 @main.command("presets", context_settings=CONTEXT)
