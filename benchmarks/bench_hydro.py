@@ -3,7 +3,8 @@
 Targets (each printed with PASS or FAIL):
 
 * tabulating the paper's two-link swimmer (5 mm links, radius 0.25 mm) in the SlenderBody
-  model (16 panels per link, tolerance 1e-8, ``|phi| <= 0.9 pi``) takes < 2 s;
+  model (16 panels per link, tolerance 1e-8, ``|phi| <= 0.9 pi``) takes < 2 s (also printed:
+  with a wall, and with a cargo whose 192 surface points interact with the links);
 * evaluating the tabulated resistance and solving for the velocity, batched over many joint
   angles, costs within 3x of magswim's RFT kernel doing the same (``magswim.model.rhs``, the
   compiled O(N) sweep, per call on the same batch);
@@ -26,6 +27,7 @@ from threadpoolctl import threadpool_limits
 
 from magswim.hydro import (
     RFT,
+    Cargo,
     SlenderBody,
     Wall,
     chain_velocity,
@@ -46,18 +48,22 @@ def bench_tabulation(report, quick: bool):
     sw = paper_swimmer()
     rep = 2 if quick else 5
     rows = []
-    for name, model in (
-        ("RFT (paper)", RFT(tuple(sw.xi_t), tuple(sw.xi_n))),
-        ("SlenderBody", SlenderBody(PAPER.viscosity, PAPER.link_radius)),
+    sb = SlenderBody(PAPER.viscosity, PAPER.link_radius)
+    for name, model, cargo in (
+        ("RFT (paper)", RFT(tuple(sw.xi_t), tuple(sw.xi_n)), None),
+        ("SlenderBody", sb, None),
         ("SlenderBody + wall (gap 2a)", SlenderBody(PAPER.viscosity, PAPER.link_radius,
-                                                    wall=Wall(2 * PAPER.link_radius))),
+                                                    wall=Wall(2 * PAPER.link_radius)), None),
+        # the sphere's 192 regularised point forces solved with the 32 panels
+        ("SlenderBody + cargo a = 0.25 mm", sb, Cargo(2.5e-4, PAPER.viscosity)),
     ):
-        tab = tabulate_two_link(sw.lengths, model)
-        t = best_of(lambda model=model: tabulate_two_link(sw.lengths, model), repeat=rep)
+        tab = tabulate_two_link(sw.lengths, model, cargo)
+        t = best_of(lambda model=model, cargo=cargo: tabulate_two_link(sw.lengths, model, cargo),
+                    repeat=rep if cargo is None else 2)
         rows.append((name, t, tab))
     base = rows[0][1]
     for name, t, tab in rows:
-        report(f"tabulate two links | {name:28s} {t * 1e3:8.1f} ms  degree {tab.degree:3d}  "
+        report(f"tabulate two links | {name:31s} {t * 1e3:8.1f} ms  degree {tab.degree:3d}  "
                f"max error {tab.max_error:.1e}  ({tab.n_evaluations} direct evaluations, "
                f"x{t / base:.1f} of RFT)")
     t_sb, tab_sb = rows[1][1], rows[1][2]

@@ -1,6 +1,6 @@
 """The hydrodynamics on the command line and in configurations: ``magswim simulate --hydro
---wall-gap-mm``, ``[swimmer] hydrodynamics / wall_gap_mm`` and ``magswim hydro compare``; the
-CLI and the Python API give the same numbers."""
+--wall-gap-mm --cargo-radius-mm``, ``[swimmer] hydrodynamics / wall_gap_mm / cargo_radius_mm``
+and ``magswim hydro compare``; the CLI and the Python API give the same numbers."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from magswim.cli import main
 from magswim.config import load_config
 from magswim.fields import classic
-from magswim.hydro import SlenderBody, Wall
+from magswim.hydro import Cargo, SlenderBody, Wall
 from magswim.model import Swimmer
 from magswim.presets import PAPER, paper_swimmer
 from magswim.simulate import simulate
@@ -37,6 +37,24 @@ def test_simulate_with_a_model_equals_the_python_api(tmp_path, args, wall):
     assert np.allclose(got, tr.per_period_displacement()[-1] * 1e3, rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.parametrize("args, model", [([], None), (["--hydro", "sbt", "--cargo-end", "head"],
+                                                     "sbt")])
+def test_simulate_with_a_cargo_equals_the_python_api(tmp_path, args, model):
+    r = CliRunner().invoke(main, ["simulate", "--periods", "3", "--cargo-radius-mm", "0.3",
+                                  *args, "--out", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    got = json.loads((tmp_path / "summary.json").read_text())["last_period_displacement_mm"]
+    end = "head" if model else "tail"
+    sw = (_sbt() if model else paper_swimmer()).replace(cargo=Cargo(0.3e-3, PAPER.viscosity,
+                                                                    end))
+    tr = simulate(sw, classic(PAPER.b0, PAPER.omega), (0, 3.0), np.zeros(4))
+    assert np.allclose(got, tr.per_period_displacement()[-1] * 1e3, rtol=1e-9, atol=1e-12)
+    # the test can fail: without the cargo the swimmer goes farther
+    free = simulate(sw.replace(cargo=None), classic(PAPER.b0, PAPER.omega), (0, 3.0),
+                    np.zeros(4))
+    assert np.hypot(*free.per_period_displacement()[-1]) * 1e3 > 1.1 * np.hypot(*got)
+
+
 def test_config_keys_build_the_model():
     run = load_config(None, swimmer__hydrodynamics="sbt", swimmer__wall_gap_mm=2.0).resolve_run()
     m = run.swimmer.hydrodynamics
@@ -45,11 +63,19 @@ def test_config_keys_build_the_model():
     assert rft_wall.is_local and rft_wall.hydrodynamics.wall == Wall(2e-3)
     # the wall-corrected RFT coefficients (Katz, Blake & Paveri-Fontana) of a = 0.25 mm
     assert rft_wall.xi_n[0] == pytest.approx(4 * np.pi * PAPER.viscosity / np.log(2 * 8.0))
+    towing = load_config(None, swimmer__cargo_radius_mm=0.4, swimmer__wall_gap_mm=2.0,
+                         swimmer__cargo_end="head").resolve_run().swimmer
+    assert towing.cargo == Cargo(0.4e-3, PAPER.viscosity, "head")
+    assert not towing.is_local and towing.hydrodynamics.wall == Wall(2e-3)
 
 
 @pytest.mark.parametrize("args, words", [
     (["simulate", "--hydro", "sbt", "--wall-gap-mm", "-1"], "--wall-gap-mm must be > 0"),
     (["simulate", "--hydro", "fluid"], "--hydro"),
+    (["simulate", "--cargo-radius-mm", "0"], "--cargo-radius-mm must be in (0, 100], got 0.0"),
+    (["simulate", "--cargo-radius-mm", "1", "--wall-gap-mm", "1.5"],
+     "wall.gap must be >= 2 radius"),
+    (["simulate", "--cargo-end", "middle"], "--cargo-end"),
     (["simulate", "--preset", "elastic-chain", "--hydro", "sbt"], "radius_mm is needed"),
     (["hydro", "compare", "--gaps", "1"], "--gaps must be in [2, 40], got 1"),
 ])

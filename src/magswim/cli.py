@@ -556,6 +556,7 @@ _SIMULATE_FLAGS = {
     "swimmer.magnetoviscous": "--mn", "swimmer.magnetization_ratio": "--ratio",
     "run.method": "--method", "run.rtol": "--rtol",
     "swimmer.hydrodynamics": "--hydro", "swimmer.wall_gap_mm": "--wall-gap-mm",
+    "swimmer.cargo_radius_mm": "--cargo-radius-mm", "swimmer.cargo_end": "--cargo-end",
 }
 
 
@@ -652,6 +653,12 @@ class _MethodName(click.ParamType):
                    "slender body: the links' interaction).")
 @click.option("--wall-gap-mm", type=float, default=None,
               help="A plane wall this far below the centreline plane [mm] (either model).")
+@click.option("--cargo-radius-mm", type=float, default=None,
+              help="Tow a spherical cargo of this radius [mm], in (0, 100] (either model: a "
+                   "Stokes sphere with rft, interacting with the links with sbt).")
+@click.option("--cargo-end", type=click.Choice(["tail", "head"]), default=None,
+              help="Where the cargo sits: beyond the last link (tail, the default) or before "
+                   "the free end of link 1 (head).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="magswim-out",
               show_default=True, help="Output folder.")
 @click.option("--animate", "animate_path", default=None,
@@ -662,7 +669,8 @@ class _MethodName(click.ParamType):
               help="Swimmer outlines in the path plot.")
 def simulate_cmd(preset, config_path, periods, duration, b0_mT, freq_Hz, rotate_deg,
                  rotation_rate_deg_s, magnetoviscous, magnetization_ratio, method, rtol, hydro,
-                 wall_gap_mm, out_dir, animate_path, frames, snapshots) -> None:
+                 wall_gap_mm, cargo_radius_mm, cargo_end, out_dir, animate_path, frames,
+                 snapshots) -> None:
     """Simulate a swimmer; write path.png, states.png, trajectory.csv/.npz and summary.json.
 
     Example: magswim simulate --preset paper-translation --periods 20 --animate swim.mp4
@@ -686,7 +694,8 @@ def simulate_cmd(preset, config_path, periods, duration, b0_mT, freq_Hz, rotate_
              "swimmer.magnetoviscous": magnetoviscous,
              "swimmer.magnetization_ratio": magnetization_ratio, "run.method": method,
              "run.rtol": rtol, "swimmer.hydrodynamics": hydro,
-             "swimmer.wall_gap_mm": wall_gap_mm}
+             "swimmer.wall_gap_mm": wall_gap_mm, "swimmer.cargo_radius_mm": cargo_radius_mm,
+             "swimmer.cargo_end": cargo_end}
     # messages name the flag for a value given on the command line, the key for one from a file
     flags = {k: _SIMULATE_FLAGS[k] for k, v in given.items() if v is not None}
     cfg = load_config(config_path, names=flags,

@@ -104,14 +104,25 @@ class SwimmerConfig(_Strict):
         "rft", description="rft: resistive force theory; sbt: nonlocal slender body")
     wall_gap_mm: float | None = Field(None, gt=0, description="a wall this far below the "
                                       "centreline plane (either model)")
+    cargo_radius_mm: float | None = Field(None, gt=0, le=100, description="a spherical cargo "
+                                          "of this radius at one end (either model)")
+    cargo_end: Literal["tail", "head"] = Field(
+        "tail", description="the cargo beyond the last link (tail) or before the first (head)")
 
     def with_hydrodynamics(self, sw: Swimmer, default_radius: float | None) -> Swimmer:
         """``sw`` with the section's hydrodynamic model (:mod:`magswim.hydro`): unchanged for
         ``rft`` without a wall; ``sbt`` a :class:`magswim.hydro.SlenderBody` swimmer; ``rft``
         with a wall the wall-corrected RFT coefficients. Needs the links' radius: ``radius_mm``
-        or ``default_radius`` [m] (the paper's swimmer's)."""
+        or ``default_radius`` [m] (the paper's swimmer's). ``cargo_radius_mm`` adds a
+        :class:`magswim.hydro.Cargo` at ``cargo_end`` in the section's fluid (and wall)."""
+        cargo = None
+        if self.cargo_radius_mm is not None:
+            from .hydro import Cargo
+
+            cargo = Cargo(self.cargo_radius_mm * 1e-3, float(self.viscosity_Pa_s),
+                          self.cargo_end)
         if self.hydrodynamics == "rft" and self.wall_gap_mm is None:
-            return sw
+            return sw if cargo is None else sw.replace(cargo=cargo)
         from .hydro import RFT, SlenderBody, Wall
 
         if self.radius_mm is not None:
@@ -131,7 +142,7 @@ class SwimmerConfig(_Strict):
             model = RFT.from_slender_body(mu, sw.lengths / radius, wall=wall, radius=radius)
         return Swimmer(lengths=sw.lengths, volumes=sw.volumes, magnetization=sw.magnetization,
                        m_t=sw.m_t, m_n=sw.m_n, stiffness=sw.stiffness,
-                       rest_angles=sw.rest_angles, hydrodynamics=model)
+                       rest_angles=sw.rest_angles, hydrodynamics=model, cargo=cargo)
 
     @model_validator(mode="after")
     def _check(self):

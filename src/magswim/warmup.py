@@ -101,8 +101,9 @@ def _task_stiff() -> None:
 
 def _task_hydro() -> None:
     """Nonlocal hydrodynamics: the slender-body panel kernels, the two-link table and the
-    compiled right-hand side that integrates it (free space and above a wall)."""
-    from .hydro import SlenderBody, Wall
+    compiled right-hand side that integrates it (free space and above a wall), and the
+    cargo's point-force kernels."""
+    from .hydro import Cargo, SlenderBody, Wall, chain_resistance
     from .model import Swimmer
     from .presets import PAPER
     from .simulate import simulate
@@ -113,6 +114,8 @@ def _task_hydro() -> None:
                      magnetization=base.magnetization, m_t=base.m_t, m_n=base.m_n,
                      hydrodynamics=SlenderBody(PAPER.viscosity, PAPER.link_radius, wall=wall))
         simulate(sw, field, (t0, t1), q0)
+        chain_resistance(q0[2:], base.lengths, sw.hydrodynamics,
+                         Cargo(PAPER.link_radius, PAPER.viscosity, points=16))
 
 
 def _task_fields() -> None:
@@ -148,7 +151,7 @@ TASKS: dict[str, tuple[Callable[[], None], str]] = {
     "variational": (_task_variational, "variational equations (Floquet, stroboscopic map)"),
     "simulate": (_task_simulate, "Runge-Kutta core; scipy's right-hand side and Jacobian"),
     "stiff": (_task_stiff, "compiled Radau IIA (radau5), single and batched"),
-    "hydro": (_task_hydro, "slender-body panels, two-link table, its compiled right-hand side"),
+    "hydro": (_task_hydro, "slender-body panels, two-link table and right-hand side, cargo"),
     "model": (_task_model, "mobility sweep, connection and its derivative"),
     "fields": (_task_fields, "field evaluator"),
 }

@@ -62,17 +62,29 @@ def test_bad_input_is_refused():
 
 
 def test_towing_speed_starts_at_the_free_swimmer_and_falls_with_the_cargo():
-    """Without cargo the scipy integration of the generalised velocity is magswim's own RFT
-    swimmer (simulate, compiled: another integrator and kernel); small cargo slows it."""
+    """The towing speed (simulate: the compiled two-link table of the chain with its cargo)
+    against scipy's DOP853 of the generalised velocity R^-1 Q written out here (another
+    integrator and no table); small cargo slows the swimmer."""
+    from scipy.integrate import solve_ivp
+
     from magswim.analysis.hydro_compare import towing_speeds
-    from magswim.simulate import Dop853, simulate
+    from magswim.hydro import RFT, Cargo, chain_velocity
 
     c = towing_speeds([0.1e-3, 0.3e-3], periods=8)
     T = 2 * np.pi / PAPER.omega
-    tr = simulate(paper_swimmer(), classic(PAPER.b0, PAPER.omega), (0, 8 * T), np.zeros(4),
-                  method=Dop853(rtol=1e-11, atol=1e-13))
-    assert c.free_speed == pytest.approx(np.hypot(*tr.per_period_displacement()[-1]) / T,
-                                         rel=1e-6)
+    sw = paper_swimmer()
+    model = RFT(tuple(sw.xi_t), tuple(sw.xi_n))
+
+    def f(t, q, cargo):
+        th = q[2:]
+        bx, by = PAPER.b0, PAPER.b0 * np.sin(PAPER.omega * t)
+        tq = sw.moments_t * (np.cos(th) * by - np.sin(th) * bx)
+        return chain_velocity(th, sw.lengths, tq, model, cargo)
+
+    for cargo, want in ((None, c.free_speed), (Cargo(0.1e-3, PAPER.viscosity), c.speed[0])):
+        sol = solve_ivp(f, (0, 8 * T), np.zeros(4), method="DOP853", rtol=1e-11, atol=1e-13,
+                        t_eval=[7 * T, 8 * T], args=(cargo,))
+        assert want == pytest.approx(np.hypot(*(sol.y[:2, 1] - sol.y[:2, 0])) / T, rel=1e-6)
     assert c.free_speed > c.speed[0] > c.speed[1] > 0
     with pytest.raises(ValueError, match="radii"):
         towing_speeds([-1.0])

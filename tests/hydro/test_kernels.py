@@ -226,6 +226,6 @@ def test_galerkin_matrix_with_wall_is_symmetric_positive_definite():
     from magswim.hydro.chain import _slender_matrices
 
     m = SlenderBody(1.0, 0.04, 12, wall=Wall(0.1))
-    M, _ = _slender_matrices(np.array([0.1, 1.2, -0.4]), np.array([1.0, 0.8, 1.1]), m)
+    M, _, _ = _slender_matrices(np.array([0.1, 1.2, -0.4]), np.array([1.0, 0.8, 1.1]), m)
     assert np.array_equal(M, M.T)
     assert np.linalg.eigvalsh(M).min() > 0

@@ -104,20 +104,7 @@ def generalized_forces(theta, u, swimmer: Swimmer) -> np.ndarray:
     -------
     (..., N) array [N m]: ``tau_i + s_i`` (the position components of ``Q`` are zero).
     """
-    th = np.asarray(theta, float)
-    b = np.asarray(u, float)
-    c, s = np.cos(th), np.sin(th)
-    bx, by = b[..., :1], b[..., 1:2]
-    mt, mn = swimmer.moments_t, swimmer.moments_n
-    q = mt * (c * by - s * bx) - mn * (c * bx + s * by)
-    k = np.asarray(swimmer.stiffness, float)
-    if np.any(k != 0.0):
-        stretch = np.diff(th, axis=-1) - swimmer.rest_angles
-        spring = k * stretch  # the joint's torque on the distal link is -k * stretch
-        q = q.copy()
-        q[..., :-1] += spring
-        q[..., 1:] -= spring
-    return q
+    return swimmer.torques(theta, u)
 
 
 def translational_resistance(theta, swimmer: Swimmer) -> np.ndarray:
@@ -195,9 +182,7 @@ def efficiency(trajectory: Trajectory, period: float | None = None, *, cycle: in
     elif sw.is_local:
         Rpp = translational_resistance(th, sw)
     else:
-        from ..hydro import chain_resistance
-
-        Rpp = chain_resistance(th, sw.lengths, sw.hydrodynamics)[:, :2, :2]
+        Rpp = sw.resistance(th)[:, :2, :2]  # the model's, with the cargo
     if Rpp.shape != (points, 2, 2):
         raise ValueError(f"resistance must return shape ({points}, 2, 2), got {Rpp.shape}")
     tow = float(U @ Rpp.mean(0) @ U)

@@ -22,6 +22,7 @@ paper eq. 14); for the wall, the gap at which the wall changes the speed by 10 %
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -252,14 +253,17 @@ class CargoSweep:
 
 
 def towing_speeds(radii, *, model: str = "rft-paper", end: str = "tail", periods: int = 12,
-                  rtol: float = 1e-9) -> CargoSweep:
+                  rtol: float = 1e-9, points: int = 192,
+                  progress: Callable[[float], None] | None = None) -> CargoSweep:
     """Steady speed of the paper's swimmer towing a sphere (:class:`magswim.hydro.Cargo`) of
-    each radius at one end, in the paper's RFT or the nonlocal slender-body model (the cargo as
-    a Stokes sphere without interaction with the links, see :mod:`magswim.hydro.cargo`).
+    each radius at one end, in the paper's RFT (a Stokes sphere without interaction) or the
+    nonlocal slender-body model (the sphere's regularised point forces interacting with the
+    links), see :mod:`magswim.hydro.cargo`.
 
-    The motion ``q_dot = R(theta)^{-1} (0, 0, tau)`` with the chain's and the cargo's
-    resistance (:func:`magswim.hydro.chain_velocity`) is integrated by scipy's DOP853 from rest
-    over ``periods`` periods of ``B0 (1, sin wt)``; the speed is that of the last period.
+    The swimmer ``paper_swimmer().replace(hydrodynamics=..., cargo=Cargo(a, ...))`` is
+    integrated by :func:`magswim.simulate.simulate` (the two-link table of the chain with its
+    cargo, compiled) from rest over ``periods`` periods of ``B0 (1, sin wt)``; the speed is that
+    of the last period.
 
     Parameters
     ----------
@@ -267,36 +271,35 @@ def towing_speeds(radii, *, model: str = "rft-paper", end: str = "tail", periods
     model : {"rft-paper", "sbt"}
     end : {"tail", "head"}
     periods : int, >= 3
-    rtol : float
+    rtol : float, the integrator's relative tolerance, in [1e-13, 1e-3]
+    points : int, the sphere's surface points in the nonlocal model (:class:`Cargo`)
+    progress : callable, optional
+        Called with the fraction done after each radius.
     """
-    from scipy.integrate import solve_ivp
-
     from .._validate import require_choice
-    from ..hydro import RFT, Cargo, chain_velocity
-    from .efficiency import generalized_forces
+    from ..hydro import RFT, Cargo
 
     r = as_float_array("radii", radii, ndim_min=1)
     require_range("radii", r, gt=0.0, finite=True)
     require_choice("model", model, ("rft-paper", "sbt"))
     require_int("periods", periods, ge=3)
+    require_range("rtol", rtol, ge=1e-13, le=1e-3)
     sw = paper_swimmer()
     hyd = (RFT(xi_t=tuple(sw.xi_t), xi_n=tuple(sw.xi_n)) if model == "rft-paper"
            else SlenderBody(PAPER.viscosity, PAPER.link_radius))
     u = classic(PAPER.b0, PAPER.omega)
     T = u.period
+    method = Dop853(rtol=rtol, atol=rtol * 1e-4 * float(sw.lengths[0]))
 
     def speed(cargo):
-        def f(t, q):
-            return chain_velocity(q[2:], sw.lengths, generalized_forces(q[2:], u(t), sw), hyd,
-                                  cargo)
-
-        sol = solve_ivp(f, (0.0, periods * T), np.zeros(4), method="DOP853", rtol=rtol,
-                        atol=rtol * 1e-4 * float(sw.lengths[0]),
-                        t_eval=[(periods - 1) * T, periods * T])
-        if sol.status < 0:
-            raise RuntimeError(f"towing_speeds: the integration failed: {sol.message}")
-        return float(np.hypot(*(sol.y[:2, 1] - sol.y[:2, 0]))) / T
+        tr = simulate(sw.replace(hydrodynamics=hyd, cargo=cargo), u, (0.0, periods * T),
+                      np.zeros(4), method=method, save_at=[(periods - 1) * T, periods * T])
+        return float(np.hypot(*(tr.q[1, :2] - tr.q[0, :2]))) / T
 
     free = speed(None)
-    speeds = np.array([speed(Cargo(float(a), PAPER.viscosity, end)) for a in r])
-    return CargoSweep(r, speeds, free, model, end)
+    speeds = []
+    for i, a in enumerate(r):
+        speeds.append(speed(Cargo(float(a), PAPER.viscosity, end, points=points)))
+        if progress is not None:
+            progress((i + 1) / r.size)
+    return CargoSweep(r, np.array(speeds), free, model, end)

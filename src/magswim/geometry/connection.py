@@ -172,9 +172,7 @@ CURL_FD_STEP = 1e-5
 def _connection_nonlocal(th: np.ndarray, swimmer: Swimmer) -> np.ndarray:
     """``J (M, 2, 2)`` from the generalised resistance of the swimmer's model: zero net force,
     ``R_pp p_dot + R_ptheta theta_dot = 0``, so ``J = -R_pp^-1 R_ptheta``."""
-    from ..hydro import chain_resistance
-
-    R = chain_resistance(th, swimmer.lengths, swimmer.hydrodynamics)
+    R = swimmer.resistance(th)
     return -np.linalg.solve(R[..., :2, :2], R[..., :2, 2:])
 
 

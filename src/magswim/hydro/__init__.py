@@ -8,13 +8,21 @@ with and without the wall image system, the generalised resistance ``R`` of an N
 velocity ``R^{-1} Q`` and the body-frame form. Tabulation (:mod:`magswim.hydro.tabulate`): the
 two-link resistance as a Chebyshev interpolant in the joint angle. Cargo
 (:mod:`magswim.hydro.cargo`): a sphere at one end of the chain (``chain_resistance(...,
-cargo=Cargo(radius, viscosity))``).
+cargo=Cargo(radius, viscosity))``): a Stokes sphere with RFT, regularised point forces that
+interact with the links in the nonlocal model.
 
-This layer sits just above magswim's base: it imports nothing else from magswim (it is not yet
-wired into :class:`magswim.model.Swimmer`).
+This layer sits just above magswim's base: it imports nothing else from magswim.
+:class:`magswim.model.Swimmer` takes its models (``hydrodynamics=``) and a cargo (``cargo=``).
 """
 
-from .cargo import Cargo, cargo_map, cargo_resistance
+from .cargo import (
+    Cargo,
+    cargo_map,
+    cargo_resistance,
+    resolve_cargo,
+    sphere_calibration,
+    sphere_points,
+)
 from .chain import (
     body_frame_resistance,
     chain_resistance,
@@ -42,6 +50,9 @@ __all__ = [
     "Cargo",
     "cargo_map",
     "cargo_resistance",
+    "resolve_cargo",
+    "sphere_calibration",
+    "sphere_points",
     "RFT",
     "HydroModel",
     "SlenderBody",

@@ -67,6 +67,7 @@ of the joint angles ``alpha_i = theta_{i+1} - theta_i``; :func:`to_world` rotate
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -74,7 +75,7 @@ import numpy.typing as npt
 from scipy.linalg import cho_factor, cho_solve, lapack
 
 from .._validate import as_float_array, require_finite, require_range
-from .cargo import Cargo, cargo_resistance
+from .cargo import Cargo, cargo_resistance, resolve_cargo, sphere_calibration, sphere_points
 from .models import RFT, SlenderBody
 from .stokeslets import (
     FAR_ORDER,
@@ -84,6 +85,8 @@ from .stokeslets import (
     NEAR_ORDER,
     NEAR_RANGE,
     panel_matrix,
+    panel_point_matrix,
+    point_matrix,
 )
 
 __all__ = [
@@ -236,9 +239,80 @@ def _image_rule(model: SlenderBody, L: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return x, np.tile(w / pieces, pieces)
 
 
+#: Levels of the geometrically graded rule on the panel that touches a cargo (pieces
+#: ``[2^-j-1, 2^-j]`` of the panel towards the contact, NEAR_ORDER Gauss points each).
+CARGO_GRADED_LEVELS = 12
+#: Pieces of the composite rule on the other panels of the cargo's link within NEAR_RANGE
+#: panels of it.
+CARGO_NEAR_PIECES = 4
+
+
+def _cargo_setup(L: np.ndarray, model: SlenderBody, cargo: Cargo):
+    """:func:`_cargo_setup_cached` for an array of lengths."""
+    return _cargo_setup_cached(tuple(float(v) for v in L), model, cargo)
+
+
+@functools.lru_cache(maxsize=8)
+def _cargo_setup_cached(lengths: tuple, model: SlenderBody, cargo: Cargo):
+    """Angle-independent data of the nonlocal sphere: its points in the frame of its link
+    (relative to the link's end, ``(S, 3)`` [m]), their ``eps^2`` [m^2], the panels' rules for
+    the coupling (:func:`magswim.hydro.stokeslets.panel_point_matrix`) and the lower Cholesky
+    factor of the sphere's own block ``M_ss`` (``3S x 3S``); cached (factorising ``M_ss``
+    costs about 10 ms at 192 points, several direct evaluations), arrays read-only."""
+    L = np.array(lengths)
+    n = L.size
+    P = model.points_per_link
+    c, r = sphere_calibration(cargo.points)
+    a = cargo.radius
+    X = np.array(sphere_points(cargo.points)) * (r * a)
+    X[:, 0] += cargo.arm if cargo.end == "tail" else -cargo.arm
+    e2s = (c * math.sqrt(4.0 * math.pi / cargo.points) * a) ** 2
+    g, w = _gauss(NEAR_ORDER)
+    rules_q, rules_w = [g], [w]  # 0: plain Gauss
+    pc = CARGO_NEAR_PIECES
+    rules_q.append(((np.arange(pc)[:, None] + g[None, :]) / pc).reshape(-1))  # 1: composite
+    rules_w.append(np.tile(w / pc, pc))
+    edges = np.concatenate([[0.0], 0.5 ** np.arange(CARGO_GRADED_LEVELS, -1, -1)])
+    lo, hi = edges[:-1], edges[1:]
+    gq = (lo[:, None] + (hi - lo)[:, None] * g[None, :]).reshape(-1)  # graded towards s = 0
+    gw = ((hi - lo)[:, None] * w[None, :]).reshape(-1)
+    rules_q += [gq, 1.0 - gq]  # 2: towards the start, 3: towards the end
+    rules_w += [gw, gw]
+    rule = np.zeros(n * P, dtype=np.int64)
+    j = cargo.link(n)
+    if cargo.end == "tail":
+        near = np.arange(max(j * P, (j + 1) * P - 1 - NEAR_RANGE), (j + 1) * P - 1)
+        rule[near] = 1
+        rule[(j + 1) * P - 1] = 3
+    else:
+        near = np.arange(1, min(P, 1 + NEAR_RANGE))
+        rule[near] = 1
+        rule[0] = 2
+    q = max(len(v) for v in rules_q)
+    rq = np.zeros((len(rules_q), q))
+    rw = np.zeros((len(rules_q), q))
+    for i, (a_q, a_w) in enumerate(zip(rules_q, rules_w, strict=True)):
+        rq[i, :len(a_q)] = a_q
+        rw[i, :len(a_w)] = a_w
+    rn = np.array([len(v) for v in rules_q], dtype=np.int64)
+    # the sphere's own block, in the frame of its link: constant (the kernel, with or without
+    # the wall, is invariant under in-plane translations and rotations about the normal)
+    z0 = model.wall.gap if model.wall is not None else 0.0
+    Mss = np.empty((3 * X.shape[0], 3 * X.shape[0]))
+    point_matrix(X + np.array([0.0, 0.0, z0]), e2s, model.wall is not None, Mss)
+    Mss *= 1.0 / (8.0 * math.pi * model.viscosity)
+    out = (X, e2s, rule, rn, rq, rw, _cholesky(Mss))
+    for arr in out:
+        if isinstance(arr, np.ndarray):
+            arr.setflags(write=False)
+    return out
+
+
 def _slender_matrices(th: np.ndarray, L: np.ndarray, model: SlenderBody, setup=None):
     """Galerkin matrix ``M`` [1/(Pa s)] (velocity [m/s] times panel length per force density
-    [N/m]) and ``B`` [m] (panel-integrated kinematic map) of one chain ``th (N,)``."""
+    [N/m]) and ``B`` [m] (panel-integrated kinematic map) of one chain ``th (N,)``, and the
+    panels' geometry ``(A, T, joints, z0)`` (start points, directions, joint positions, the
+    plane's height)."""
     n = L.size
     P = model.points_per_link
     hl, e2, link, joint_next, smid, (gi, wi) = (setup if setup is not None
@@ -276,7 +350,7 @@ def _slender_matrices(th: np.ndarray, L: np.ndarray, model: SlenderBody, setup=N
             Bk[rows, :2, 2 + i] = L[i] * nn[i]
         Bk[rows, :2, 2 + j] = smid[rows, None] * nn[j]
     Bk *= hl[:, None, None]
-    return M, Bk.reshape(dim * n * P, m)
+    return M, Bk.reshape(dim * n * P, m), (A, T, joints, z0)
 
 
 def _cholesky(M: np.ndarray) -> np.ndarray:
@@ -290,12 +364,59 @@ def _cholesky(M: np.ndarray) -> np.ndarray:
     return low
 
 
-def _slender_resistance(th: np.ndarray, L: np.ndarray, model: SlenderBody, setup=None
-                        ) -> np.ndarray:
-    M, B = _slender_matrices(th, L, model, setup)
+def _slender_resistance(th: np.ndarray, L: np.ndarray, model: SlenderBody, setup=None,
+                        cargo: Cargo | None = None, cargo_setup=None) -> np.ndarray:
+    if cargo is not None:
+        return _slender_cargo_resistance(th, L, model, setup, cargo, cargo_setup)
+    M, B, _ = _slender_matrices(th, L, model, setup)
     low = _cholesky(M)
     C, info = lapack.dtrtrs(low, np.asfortranarray(B), lower=1)
     return C.T @ C
+
+
+def _slender_cargo_resistance(th, L, model, setup, cargo, cargo_setup) -> np.ndarray:
+    """The chain with its nonlocal sphere: the panels' unknowns and the sphere's ``3 S`` point
+    forces in one symmetric system ``[[M_pp, M_ps], [M_ps^T, M_ss]] F = [B_p; B_s] z``,
+    solved in the frame of the cargo's link (where ``M_ss = G_s G_s^T`` is fixed and factorised
+    once) by the Schur complement: ``Y = G_s^-1 B_s``, ``W = G_s^-1 M_ps^T``, ``M_pp - W^T W =
+    G G^T``, ``Z = G^-1 (B_p - W^T Y)`` and ``R = Y^T Y + Z^T Z`` (symmetric by construction),
+    then rotated to the world frame (``R(theta) = T(c) R(theta - c) T(c)^T``)."""
+    n = L.size
+    if setup is None:
+        setup = _slender_setup(L, model)
+    X, e2s, rule, rn, rq, rw, Gs = (cargo_setup if cargo_setup is not None
+                                    else _cargo_setup(L, model, cargo))
+    j = cargo.link(n)
+    c0 = float(th[j])
+    thb = th - c0  # the cargo's link along x
+    M, Bp, (A, T, joints, z0) = _slender_matrices(thb, L, model, setup)
+    end = joints[-1] if cargo.end == "tail" else joints[0]
+    pts = X + np.array([end[0], end[1], z0])
+    ns = X.shape[0]
+    dim = Bp.shape[0] // (n * model.points_per_link)
+    Mps = np.empty((Bp.shape[0], 3 * ns))
+    hl, e2 = setup[0], setup[1]
+    panel_point_matrix(A, T, hl, e2, rule, rn, rq, rw, pts, e2s, model.wall is not None, dim,
+                       Mps)
+    Mps *= 1.0 / (8.0 * math.pi * model.viscosity)
+    # the points move with their link: v = v(link end) + theta_dot_j z x X
+    m = n + 2
+    Bs = np.zeros((ns, 3, m))
+    Bs[:, 0, 0] = 1.0
+    Bs[:, 1, 1] = 1.0
+    if cargo.end == "tail":
+        for i in range(n):
+            Bs[:, 0, 2 + i] = -L[i] * math.sin(thb[i])
+            Bs[:, 1, 2 + i] = L[i] * math.cos(thb[i])
+    Bs[:, 0, 2 + j] -= X[:, 1]
+    Bs[:, 1, 2 + j] += X[:, 0]
+    Y, _ = lapack.dtrtrs(Gs, np.asfortranarray(Bs.reshape(3 * ns, m)), lower=1)
+    W, _ = lapack.dtrtrs(Gs, np.asfortranarray(Mps.T), lower=1)
+    G = _cholesky(M - W.T @ W)
+    Z, _ = lapack.dtrtrs(G, np.asfortranarray(Bp - W.T @ Y), lower=1)
+    rot = rotation_transform(c0, n).T  # right-multiplying by T^T rotates to the world frame
+    Yw, Zw = Y @ rot, Z @ rot
+    return Yw.T @ Yw + Zw.T @ Zw
 
 
 # ------------------------------------------------------------------ public API
@@ -311,7 +432,10 @@ def chain_resistance(theta: npt.ArrayLike, lengths: npt.ArrayLike, model: RFT | 
         Link lengths [m], > 0.
     model : RFT or SlenderBody
     cargo : Cargo, optional
-        A sphere at one end (:mod:`magswim.hydro.cargo`), whose resistance is added.
+        A sphere at one end (:mod:`magswim.hydro.cargo`): with RFT a Stokes sphere whose
+        resistance is added, with a SlenderBody model regularised point forces on its surface
+        solved with the panels (the sphere's interaction with the links and the wall). The
+        cargo takes the model's wall (its own ``wall`` must be None or the same).
 
     Returns
     -------
@@ -325,15 +449,18 @@ def chain_resistance(theta: npt.ArrayLike, lengths: npt.ArrayLike, model: RFT | 
     th = _check_theta(theta, L.size)
     batch = th.shape[:-1]
     flat = th.reshape(-1, L.size)
+    if cargo is not None:
+        cargo = resolve_cargo(model, cargo)
     if isinstance(model, RFT):
         xit, xin = model.coefficients(L.size)
         out = _rft_resistance(flat, L, xit, xin)
+        if cargo is not None:
+            out = out + cargo_resistance(flat, L, cargo)
     else:
         setup = _slender_setup(L, model)
-        out = np.stack([_slender_resistance(flat[i], L, model, setup)
+        cs = None if cargo is None else _cargo_setup(L, model, cargo)
+        out = np.stack([_slender_resistance(flat[i], L, model, setup, cargo, cs)
                         for i in range(flat.shape[0])])
-    if cargo is not None:
-        out = out + cargo_resistance(flat, L, cargo)
     return out.reshape(*batch, L.size + 2, L.size + 2)
 
 
@@ -352,7 +479,7 @@ def rotation_transform(angle: npt.ArrayLike, n_links: int) -> np.ndarray:
 
 
 def body_frame_resistance(alpha: npt.ArrayLike, lengths: npt.ArrayLike,
-                          model: RFT | SlenderBody) -> np.ndarray:
+                          model: RFT | SlenderBody, cargo: Cargo | None = None) -> np.ndarray:
     """Resistance in the frame of link 1 as a function of the joint angles only.
 
     Parameters
@@ -361,6 +488,9 @@ def body_frame_resistance(alpha: npt.ArrayLike, lengths: npt.ArrayLike,
         Joint angles ``theta_{i+1} - theta_i`` [rad].
     lengths : (N,) array [m]
     model : RFT or SlenderBody
+    cargo : Cargo, optional
+        A sphere at one end (as :func:`chain_resistance`; it turns with its link, so the
+        body-frame resistance still depends on the joint angles only).
 
     Returns
     -------
@@ -377,7 +507,7 @@ def body_frame_resistance(alpha: npt.ArrayLike, lengths: npt.ArrayLike,
         raise ValueError(f"alpha must have N-1 = {L.size - 1} joint angles along its last axis, "
                          f"got shape {al.shape}")
     th = np.concatenate([np.zeros((*al.shape[:-1], 1)), np.cumsum(al, axis=-1)], axis=-1)
-    return chain_resistance(th, L, model)
+    return chain_resistance(th, L, model, cargo)
 
 
 def to_world(R_body: npt.ArrayLike, theta1: npt.ArrayLike) -> np.ndarray:
@@ -446,7 +576,7 @@ def chain_velocity(theta: npt.ArrayLike, lengths: npt.ArrayLike, torques: npt.Ar
 
 
 def kinematic_velocity(theta: npt.ArrayLike, alpha_dot: npt.ArrayLike, lengths: npt.ArrayLike,
-                       model: RFT | SlenderBody) -> np.ndarray:
+                       model: RFT | SlenderBody, cargo: Cargo | None = None) -> np.ndarray:
     """Body motion for prescribed joint rates (internally actuated chain, force- and torque-free).
 
     The shape rates ``alpha_dot = d/dt (theta_{i+1} - theta_i)`` are imposed; the rigid motion
@@ -460,6 +590,8 @@ def kinematic_velocity(theta: npt.ArrayLike, alpha_dot: npt.ArrayLike, lengths: 
     alpha_dot : (N-1,) array [rad/s]
     lengths : (N,) array [m]
     model : RFT or SlenderBody
+    cargo : Cargo, optional
+        A sphere at one end (as :func:`chain_resistance`).
 
     Returns
     -------
@@ -473,7 +605,7 @@ def kinematic_velocity(theta: npt.ArrayLike, alpha_dot: npt.ArrayLike, lengths: 
     if ad.shape != (L.size - 1,) or th.ndim != 1:
         raise ValueError(f"kinematic_velocity takes one configuration: theta (N,) and alpha_dot "
                          f"(N-1,) = ({L.size - 1},), got shapes {th.shape} and {ad.shape}")
-    R = chain_resistance(th, L, model)
+    R = chain_resistance(th, L, model, cargo)
     n = L.size
     A = np.zeros((n + 2, 3))
     A[0, 0] = A[1, 1] = 1.0
@@ -510,7 +642,7 @@ def panel_forces(theta: npt.ArrayLike, lengths: npt.ArrayLike, velocity: npt.Arr
     if th.ndim != 1 or z.shape != (L.size + 2,):
         raise ValueError(f"theta must be (N,) and velocity (N+2,) = ({L.size + 2},), got "
                          f"{th.shape} and {z.shape}")
-    M, B = _slender_matrices(th, L, model)
+    M, B, _ = _slender_matrices(th, L, model)
     F = cho_solve((_cholesky(M), True), B @ z)
     dim = 3 if model.wall is not None else 2
     out = np.zeros((L.size, model.points_per_link, 3))

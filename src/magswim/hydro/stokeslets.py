@@ -272,6 +272,51 @@ def panel_matrix(A, T, hl, e2p, link, joint_next, wall, dim, gq_near, gw_near, g
                     out[dim * l + j, dim * k + i] = blk[i, j]
 
 
+@njit(**KERNEL)
+def panel_point_matrix(A, T, hl, e2p, rule, rule_n, rule_q, rule_w, pts, e2s, wall, dim, out):
+    """Coupling of the panels with regularised point forces (8 pi mu scaled), ``out (dim P,
+    3 S)``: ``out[dim k + i, 3 p + j] = int_k K_ij(x(s), y_p) ds``, the panel-integrated velocity
+    on panel ``k`` due to a unit force at point ``p`` (its transpose is the velocity at the
+    point due to a unit force density on the panel: the kernel is reciprocal).
+
+    Parameters
+    ----------
+    A, T, hl, e2p : panel start points [m], unit directions, lengths [m], ``eps_k^2`` [m^2]
+        (as :func:`panel_matrix`); a pair uses ``(eps_k^2 + eps_s^2) / 2``.
+    rule : (P,) int
+        Quadrature rule of each panel (an index into the rows below), chosen from the chain's
+        topology only.
+    rule_n : (R,) int; rule_q, rule_w : (R, Q) float
+        Nodes on [0, 1] and weights of each rule (the first ``rule_n[r]`` entries).
+    pts : (S, 3) float
+        The points [m]; with ``wall`` all above ``z = 0``.
+    e2s : float
+        The points' ``eps^2`` [m^2].
+    wall : bool; dim : int (2 or 3, as :func:`panel_matrix`)
+    out : (dim P, 3 S) float
+    """
+    npan = A.shape[0]
+    m = pts.shape[0]
+    blk = np.zeros((3, 3))
+    for k in range(npan):
+        r = rule[k]
+        e2 = 0.5 * (e2p[k] + e2s)
+        for p in range(m):
+            blk[:, :] = 0.0
+            for ia in range(rule_n[r]):
+                sa = rule_q[r, ia] * hl[k]
+                w = rule_w[r, ia] * hl[k]
+                x0 = A[k, 0] + sa * T[k, 0]
+                x1 = A[k, 1] + sa * T[k, 1]
+                x2 = A[k, 2] + sa * T[k, 2]
+                _direct_add(x0 - pts[p, 0], x1 - pts[p, 1], x2 - pts[p, 2], e2, w, blk)
+                if wall:
+                    _image_add(x0, x1, x2, pts[p, 0], pts[p, 1], pts[p, 2], e2, w, blk)
+            for i in range(dim):
+                for j in range(3):
+                    out[dim * k + i, 3 * p + j] = blk[i, j]
+
+
 def stokeslet_matrix(points: npt.ArrayLike, epsilon: float, viscosity: float, *,
                      wall: bool = False) -> np.ndarray:
     """Velocity matrix of ``M`` regularised point forces (method of regularised Stokeslets).

@@ -34,6 +34,7 @@ from scipy.fft import dct
 
 from .._jit import INLINE, KERNEL
 from .._validate import as_float_array, require_finite, require_int, require_range
+from .cargo import Cargo, resolve_cargo
 from .chain import _check_lengths, _check_model, body_frame_resistance, to_world
 from .models import RFT, SlenderBody
 
@@ -157,6 +158,8 @@ class TwoLinkTable:
         Link lengths [m].
     model : RFT or SlenderBody
         The hydrodynamic model tabulated.
+    cargo : Cargo or None
+        The sphere tabulated with the chain (with the model's wall), if any.
     phi_max : float
         Half-width of the tabulated joint-angle range [rad]: ``|theta_2 - theta_1| <= phi_max``.
     degree : int
@@ -174,6 +177,7 @@ class TwoLinkTable:
 
     lengths: np.ndarray
     model: RFT | SlenderBody
+    cargo: Cargo | None
     phi_max: float
     degree: int
     coefficients: np.ndarray
@@ -249,9 +253,9 @@ class TwoLinkTable:
                        torques, out)
 
 
-def tabulate_two_link(lengths: npt.ArrayLike, model: RFT | SlenderBody, *,
-                      phi_max: float = 0.9 * math.pi, tol: float = 1e-8, max_degree: int = 512,
-                      seed: int = 0) -> TwoLinkTable:
+def tabulate_two_link(lengths: npt.ArrayLike, model: RFT | SlenderBody,
+                      cargo: Cargo | None = None, *, phi_max: float = 0.9 * math.pi,
+                      tol: float = 1e-8, max_degree: int = 512, seed: int = 0) -> TwoLinkTable:
     """Tabulate a two-link chain's body-frame resistance (module docstring).
 
     Parameters
@@ -259,6 +263,8 @@ def tabulate_two_link(lengths: npt.ArrayLike, model: RFT | SlenderBody, *,
     lengths : (2,) array
         Link lengths [m].
     model : RFT or SlenderBody
+    cargo : Cargo, optional
+        A sphere at one end, tabulated with the chain (:func:`magswim.hydro.chain_resistance`).
     phi_max : float
         Half-width of the joint-angle range [rad], in ``(0, pi]``.
     tol : float
@@ -284,11 +290,13 @@ def tabulate_two_link(lengths: npt.ArrayLike, model: RFT | SlenderBody, *,
     pm = float(require_range("phi_max", phi_max, gt=0.0, le=math.pi, finite=True))
     tl = float(require_range("tol", tol, ge=1e-14, le=1e-2))
     nmax = require_int("max_degree", max_degree, ge=8, le=4096)
+    if cargo is not None:
+        cargo = resolve_cargo(model, cargo)
     L1 = float(L[0])
     d = np.array([L1, L1, 1.0, 1.0])
 
     def direct(x: np.ndarray) -> np.ndarray:
-        R = body_frame_resistance((pm * x)[:, None], L, model)
+        R = body_frame_resistance((pm * x)[:, None], L, model, cargo)
         return (R * d[None, :, None] * d[None, None, :])[:, _IU[0], _IU[1]]
 
     rng = np.random.default_rng(seed)
@@ -319,6 +327,6 @@ def tabulate_two_link(lengths: npt.ArrayLike, model: RFT | SlenderBody, *,
         new[1::2] = v_mid
         vals = new
         n *= 2
-    return TwoLinkTable(lengths=L.copy(), model=model, phi_max=pm, degree=n,
+    return TwoLinkTable(lengths=L.copy(), model=model, cargo=cargo, phi_max=pm, degree=n,
                         coefficients=np.ascontiguousarray(coef), max_error=err, tol=tl,
                         n_evaluations=n_eval)

@@ -31,7 +31,7 @@ from . import kernels
 from .drag import slender_body_drag
 
 if TYPE_CHECKING:  # the models are imported on first use (see _hydro)
-    from ..hydro import RFT, SlenderBody
+    from ..hydro import RFT, Cargo, SlenderBody
 
 __all__ = ["Swimmer", "DimensionlessGroups"]
 
@@ -120,6 +120,13 @@ class Swimmer:
           free-space slender-body coefficients of each link
           (:func:`magswim.hydro.slender_body_coefficients` at ``L_i / a_i``). Such a swimmer
           is a single parameter set (``batch_shape == ()``) and needs ``L_i / a_i >= 4``.
+    cargo : None or magswim.hydro.Cargo
+        A sphere attached to one end (:mod:`magswim.hydro.cargo`): with RFT a Stokes sphere
+        without interaction, with ``SlenderBody`` regularised point forces that interact with
+        the links; it takes the model's wall, and a magnetised cargo adds its couple to its
+        link (:meth:`torques`). A swimmer with cargo is a single parameter set and goes the
+        model's way (:attr:`is_local` is False: :func:`magswim.simulate.simulate` integrates it
+        with the two-link table for N = 2, directly for N > 2).
 
     Notes
     -----
@@ -137,6 +144,7 @@ class Swimmer:
     stiffness: np.ndarray = field(default_factory=lambda: np.zeros(1))
     rest_angles: np.ndarray = field(default_factory=lambda: np.zeros(1))
     hydrodynamics: RFT | SlenderBody | None = None
+    cargo: Cargo | None = None
 
     def __post_init__(self) -> None:
         lengths = as_float_array("lengths", self.lengths, ndim_min=1)
@@ -186,6 +194,16 @@ class Swimmer:
                 f"a swimmer with hydrodynamics={self.hydrodynamics!r} must be a single parameter "
                 f"set (batch_shape ()), got batch_shape {tuple(batch)}: build one swimmer per "
                 "parameter set and simulate each with magswim.simulate.simulate")
+        if self.cargo is not None:
+            if batch:
+                raise ValueError(
+                    f"a swimmer with cargo must be a single parameter set (batch_shape ()), got "
+                    f"batch_shape {tuple(batch)}: build one swimmer per parameter set")
+            model = self.hydrodynamics
+            if model is None:
+                model = _hydro().RFT(tuple(vals["xi_t"].tolist()),
+                                     tuple(vals["xi_n"].tolist()))
+            _hydro().resolve_cargo(model, self.cargo)  # type and consistency with the model
         object.__setattr__(self, "lengths", lengths)
         for name, v in vals.items():
             object.__setattr__(self, name, v)
@@ -216,10 +234,73 @@ class Swimmer:
 
     @property
     def is_local(self) -> bool:
-        """True when the hydrodynamics is resistive force theory (``hydrodynamics`` None or an
-        :class:`magswim.hydro.RFT`): the compiled RFT kernels (:meth:`packed`) apply. False for
-        a :class:`magswim.hydro.SlenderBody` swimmer."""
-        return _is_local(self.hydrodynamics)
+        """True when the compiled RFT kernels (:meth:`packed`) apply: resistive force theory
+        (``hydrodynamics`` None or an :class:`magswim.hydro.RFT`) and no cargo. False for a
+        :class:`magswim.hydro.SlenderBody` swimmer or one with a cargo (which go the model's
+        way: :meth:`resistance`)."""
+        return _is_local(self.hydrodynamics) and self.cargo is None
+
+    @property
+    def hydro_model(self) -> RFT | SlenderBody:
+        """The hydrodynamic model in use: ``hydrodynamics``, or an :class:`magswim.hydro.RFT`
+        of the swimmer's ``xi_t``, ``xi_n`` when it is None (single swimmers only)."""
+        if self.hydrodynamics is not None:
+            return self.hydrodynamics
+        if self.batch_shape:
+            raise ValueError(f"hydro_model needs a single swimmer (batch_shape ()), got "
+                             f"batch_shape {self.batch_shape}")
+        return _hydro().RFT(tuple(self.xi_t.tolist()), tuple(self.xi_n.tolist()))
+
+    def describe_hydrodynamics(self) -> str:
+        """The model and the cargo in words (for messages and records)."""
+        words = ("RFT (the swimmer's xi_t, xi_n)" if self.hydrodynamics is None
+                 else repr(self.hydrodynamics))
+        return words if self.cargo is None else f"{words} with cargo={self.cargo!r}"
+
+    def resistance(self, theta) -> np.ndarray:
+        """Generalised resistance ``(..., N+2, N+2)`` of a single swimmer at the angles
+        ``theta (..., N)`` [rad] under its model, with its cargo
+        (:func:`magswim.hydro.chain_resistance`; units there)."""
+        if self.batch_shape:
+            raise ValueError(f"resistance needs a single swimmer (batch_shape ()), got "
+                             f"batch_shape {self.batch_shape}")
+        return _hydro().chain_resistance(theta, self.lengths, self.hydro_model, self.cargo)
+
+    def torques(self, theta, u) -> np.ndarray:
+        """Generalised forces on the link angles: magnetic couples, the cargo's couple and the
+        joint springs.
+
+        Parameters
+        ----------
+        theta : (..., N) array
+            Absolute link angles [rad].
+        u : (..., 2) array
+            Field ``(B_x, B_y)`` [T] (shapes broadcast with ``theta``'s batch).
+
+        Returns
+        -------
+        (..., N) array [N m]
+            ``mu_t,i (c_i B_y - s_i B_x) - mu_n,i (c_i B_x + s_i B_y)`` (``mu`` the link's
+            moment plus, on its link, the cargo's, :meth:`magswim.hydro.Cargo.moment_on_link`)
+            plus ``k_j (theta_{j+1} - theta_j - rest_j)`` on link ``j`` and minus it on link
+            ``j + 1``. The position components of the generalised force are zero (uniform
+            fields exert no net force).
+        """
+        th = np.asarray(theta, dtype=float)
+        b = np.asarray(u, dtype=float)
+        c, s = np.cos(th), np.sin(th)
+        bx, by = b[..., 0:1], b[..., 1:2]
+        mt, mn = self.moments_t, self.moments_n
+        if self.cargo is not None:
+            ct, cn = self.cargo.moment_on_link(self.n_links)
+            mt, mn = mt + ct, mn + cn
+        tq = np.array(mt * (c * by - s * bx) - mn * (c * bx + s * by), dtype=float)
+        k = self.stiffness
+        if np.any(k != 0.0):
+            spring = k * (np.diff(th, axis=-1) - self.rest_angles)
+            tq[..., :-1] += spring
+            tq[..., 1:] -= spring
+        return tq
 
     @property
     def moments_t(self) -> np.ndarray:
@@ -297,6 +378,9 @@ class Swimmer:
             raise ValueError(f"swimmers must all have the same number of links, got {sorted(ns)}")
         if any(s.batch_shape for s in swimmers):
             raise ValueError("Swimmer.stack takes single swimmers (batch_shape ())")
+        if any(s.cargo is not None for s in swimmers):
+            raise ValueError("swimmers with cargo cannot be batched (batch_shape () only): "
+                             "simulate each with magswim.simulate.simulate")
         hyd = swimmers[0].hydrodynamics
         if any(s.hydrodynamics != hyd for s in swimmers[1:]):
             raise ValueError("Swimmer.stack needs one hydrodynamics model shared by all swimmers, "
@@ -453,26 +537,32 @@ class Swimmer:
 
         A model adds the key ``"hydrodynamics"``: ``{"model": "RFT", "xi_t", "xi_n", "wall"}``
         or ``{"model": "SlenderBody", "viscosity", "radius", "points_per_link", "profile",
-        "wall", "blob_factor"}`` with ``"wall"`` None or ``{"gap": ...}`` (SI). Without a model
-        the dict is as before (no such key).
+        "wall", "blob_factor"}`` with ``"wall"`` None or ``{"gap": ...}`` (SI); a cargo adds
+        ``"cargo"`` (:meth:`magswim.hydro.Cargo.to_dict`). Without either the dict is as
+        before (no such keys).
         """
         out = {name: np.asarray(getattr(self, name)).tolist() for name in _ARRAY_FIELDS}
         if self.hydrodynamics is not None:
             out["hydrodynamics"] = _model_to_dict(self.hydrodynamics)
+        if self.cargo is not None:
+            out["cargo"] = self.cargo.to_dict()
         return out
 
     @classmethod
     def from_dict(cls, d: dict) -> Swimmer:
         """Inverse of :meth:`to_dict` (dicts without ``"hydrodynamics"`` give RFT swimmers)."""
         hyd = d.get("hydrodynamics")
+        cg = d.get("cargo")
         return cls(**{name: np.asarray(d[name], dtype=float) for name in _ARRAY_FIELDS},
-                   hydrodynamics=None if hyd is None else _model_from_dict(hyd))
+                   hydrodynamics=None if hyd is None else _model_from_dict(hyd),
+                   cargo=None if cg is None else _hydro().Cargo.from_dict(cg))
 
     def __repr__(self) -> str:
         b = f", batch_shape={self.batch_shape}" if self.batch_shape else ""
         mm = np.round(self.lengths * 1e3, 4).tolist()
         h = "" if self.hydrodynamics is None else f", hydrodynamics={self.hydrodynamics!r}"
-        return f"Swimmer(N={self.n_links}{b}, lengths={mm} mm{h})"
+        c = "" if self.cargo is None else f", cargo={self.cargo!r}"
+        return f"Swimmer(N={self.n_links}{b}, lengths={mm} mm{h}{c})"
 
 
 # ---------------------------------------------------------------------- hydrodynamics

@@ -1,22 +1,27 @@
-"""Simulating swimmers with nonlocal hydrodynamics (``Swimmer(hydrodynamics=SlenderBody(...))``).
+"""Simulating swimmers the model's way: nonlocal hydrodynamics
+(``Swimmer(hydrodynamics=SlenderBody(...))``) and swimmers with a cargo (``Swimmer(cargo=...)``,
+any model).
 
-:func:`magswim.simulate.simulate` hands a swimmer whose model is not resistive force theory to
-:func:`simulate_nonlocal` (RFT swimmers, with ``hydrodynamics`` None or an
-:class:`magswim.hydro.RFT`, keep the compiled RFT paths). The equations of motion are the
+:func:`magswim.simulate.simulate` hands a swimmer whose :attr:`magswim.model.Swimmer.is_local`
+is False to :func:`simulate_nonlocal` (RFT swimmers without cargo, with ``hydrodynamics`` None
+or an :class:`magswim.hydro.RFT`, keep the compiled RFT paths). The equations of motion are the
 quasi-static balance of :mod:`magswim.hydro.chain`,
 
     q_dot = R(theta)^{-1} (0, 0, tau(theta, B(t))),
 
-with the generalised forces ``tau_i = mu_t,i (c_i B_y - s_i B_x) - mu_n,i (c_i B_x + s_i B_y)``
-[N m] (the magnetic couples, ``mu = V h m`` :attr:`magswim.model.Swimmer.moments_t`, ``_n``) plus
-the joint springs ``-dU/dtheta`` (:func:`link_torques`).
+with ``R`` the swimmer's resistance under its model with its cargo
+(:meth:`magswim.model.Swimmer.resistance`) and the generalised forces ``tau_i = mu_t,i (c_i B_y
+- s_i B_x) - mu_n,i (c_i B_x + s_i B_y)`` [N m] (the magnetic couples, ``mu = V h m``
+:attr:`magswim.model.Swimmer.moments_t`, ``_n``, plus a magnetised cargo's moment on its link)
+plus the joint springs ``-dU/dtheta`` (:meth:`magswim.model.Swimmer.torques`).
 
 Two paths
 ---------
 **N = 2: the two-link table, compiled.** The resistance is tabulated once per ``(lengths,
-model)`` (:func:`two_link_table`, :func:`magswim.hydro.tabulate_two_link` at ``tol =``
+model, cargo)`` (:func:`two_link_table`, :func:`magswim.hydro.tabulate_two_link` at ``tol =``
 :data:`TABLE_TOL` on ``|theta_2 - theta_1| <=`` :data:`TABLE_PHI_MAX`; the tables are kept in a
-module-level cache of :data:`CACHE_SIZE` entries keyed by the lengths and the model) and the
+module-level cache of :data:`CACHE_SIZE` entries keyed by the lengths, the model and the
+cargo) and the
 right-hand side is compiled: the field (:func:`magswim.fields.kernels.eval_field`), the torques,
 the table's Chebyshev series by Clenshaw's recurrence, a 4x4 Cholesky solve in the frame of link
 1 and the rotation back, all in one numba function that runs on the Runge-Kutta core
@@ -55,6 +60,7 @@ plotting).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections import OrderedDict
@@ -102,10 +108,9 @@ _TABLES: OrderedDict = OrderedDict()
 
 # ---------------------------------------------------------------------- the model's pieces
 def describe(swimmer: Swimmer) -> str:
-    """The swimmer's hydrodynamics in words: the model's repr, or RFT with its coefficients."""
-    if swimmer.hydrodynamics is None:
-        return "RFT (the swimmer's xi_t, xi_n)"
-    return repr(swimmer.hydrodynamics)
+    """The swimmer's hydrodynamics in words (:meth:`magswim.model.Swimmer.describe_hydrodynamics`):
+    the model's repr, or RFT with its coefficients, and the cargo if any."""
+    return swimmer.describe_hydrodynamics()
 
 
 def _single(swimmer: Swimmer) -> None:
@@ -122,27 +127,29 @@ def two_link_table(swimmer: Swimmer) -> TwoLinkTable:
     Parameters
     ----------
     swimmer : Swimmer
-        ``N = 2``, ``batch_shape == ()``, any ``hydrodynamics`` (None tabulates its RFT).
+        ``N = 2``, ``batch_shape == ()``, any ``hydrodynamics`` (None tabulates its RFT) and
+        any cargo (tabulated with the chain).
 
     Returns
     -------
     TwoLinkTable
         :func:`magswim.hydro.tabulate_two_link` at :data:`TABLE_TOL` and
-        :data:`TABLE_PHI_MAX`, built on the first call for these lengths and this model and
-        reused afterwards.
+        :data:`TABLE_PHI_MAX`, built on the first call for these lengths, this model and this
+        cargo and reused afterwards.
     """
     _single(swimmer)
     if swimmer.n_links != 2:
         raise ValueError(f"the two-link table needs N = 2 links, got N = {swimmer.n_links}")
-    model = swimmer.hydrodynamics
-    if model is None:
-        model = RFT(tuple(swimmer.xi_t.tolist()), tuple(swimmer.xi_n.tolist()))
-    key = (tuple(float(v) for v in swimmer.lengths), model, TABLE_PHI_MAX, TABLE_TOL)
+    model = swimmer.hydro_model
+    cargo = swimmer.cargo
+    if cargo is not None:  # the resistance does not depend on the cargo's moment
+        cargo = dataclasses.replace(cargo, moment=(0.0, 0.0))
+    key = (tuple(float(v) for v in swimmer.lengths), model, cargo, TABLE_PHI_MAX, TABLE_TOL)
     table = _TABLES.get(key)
     if table is None:
         with threadpool_limits(limits=1, user_api="blas"):  # small matrices (see _scipy_runner)
-            table = tabulate_two_link(swimmer.lengths, model, phi_max=TABLE_PHI_MAX,
-                                      tol=TABLE_TOL)
+            table = tabulate_two_link(swimmer.lengths, model, cargo,
+                                      phi_max=TABLE_PHI_MAX, tol=TABLE_TOL)
         _TABLES[key] = table
         while len(_TABLES) > CACHE_SIZE:
             _TABLES.popitem(last=False)
@@ -157,33 +164,10 @@ def clear_table_cache() -> None:
 
 
 def link_torques(theta, u, swimmer: Swimmer) -> np.ndarray:
-    """Generalised forces on the angles: magnetic couples plus joint springs.
-
-    Parameters
-    ----------
-    theta : (..., N) array
-        Absolute link angles [rad].
-    u : (..., 2) array
-        Field ``(B_x, B_y)`` [T] (shapes broadcast with ``theta``'s batch).
-    swimmer : Swimmer
-        A single parameter set.
-
-    Returns
-    -------
-    (..., N) array [N m]
-        ``mu_t,i (c_i B_y - s_i B_x) - mu_n,i (c_i B_x + s_i B_y)`` plus
-        ``k_j (theta_{j+1} - theta_j - rest_j)`` on link ``j`` and minus it on link ``j + 1``.
-    """
-    th = np.asarray(theta, dtype=float)
-    b = np.asarray(u, dtype=float)
-    c, s = np.cos(th), np.sin(th)
-    bx, by = b[..., 0:1], b[..., 1:2]
-    tq = swimmer.moments_t * (c * by - s * bx) - swimmer.moments_n * (c * bx + s * by)
-    spring = swimmer.stiffness * (np.diff(th, axis=-1) - swimmer.rest_angles)
-    tq = np.array(tq, dtype=float)
-    tq[..., :-1] += spring
-    tq[..., 1:] -= spring
-    return tq
+    """Generalised forces on the angles, ``(..., N)`` [N m]: magnetic couples (the cargo's
+    included) plus joint springs, :meth:`magswim.model.Swimmer.torques` (``theta (..., N)``
+    [rad], ``u (..., 2)`` [T])."""
+    return swimmer.torques(theta, u)
 
 
 def _wrap(phi):
@@ -226,7 +210,7 @@ def velocity(theta, u, swimmer: Swimmer) -> np.ndarray:
     th, tq = np.broadcast_arrays(th, tq)
     if swimmer.n_links != 2:
         with threadpool_limits(limits=1, user_api="blas"):
-            return chain_velocity(th, swimmer.lengths, tq, swimmer.hydrodynamics)
+            return chain_velocity(th, swimmer.lengths, tq, swimmer.hydro_model, swimmer.cargo)
     table = two_link_table(swimmer)
     phi = _wrap(th[..., 1] - th[..., 0])
     bad = np.abs(phi) > table.phi_max * (1.0 + 1e-12)
@@ -310,7 +294,11 @@ def _compiled_runner(m: Method, swimmer: Swimmer, field: FieldProgram, table: Tw
     coef = _c(table.coefficients)
     geo = np.array([1.0 / table.phi_max, float(table.lengths[0]),
                     float(swimmer.stiffness[0]), float(swimmer.rest_angles[0])])
-    mom = _c(np.stack([swimmer.moments_t, swimmer.moments_n]))
+    mt, mn = swimmer.moments_t, swimmer.moments_n
+    if swimmer.cargo is not None:  # a moment fixed in its link's frame acts as the link's own
+        ct, cn = swimmer.cargo.moment_on_link(2)
+        mt, mn = mt + ct, mn + cn
+    mom = _c(np.stack([mt, mn]))
     terms = _c(field.terms)
     tab_t, tab_b = (_c(a) for a in field.tables)
 
@@ -334,7 +322,8 @@ def _scipy_runner(m: Scipy, swimmer: Swimmer, field: FieldProgram, table: TwoLin
                   atol: np.ndarray, events) -> Callable:
     from scipy.integrate import solve_ivp  # heavy import, only here (as methods.Scipy)
 
-    model = swimmer.hydrodynamics
+    model = swimmer.hydro_model
+    cargo = swimmer.cargo
     L = swimmer.lengths
     n = swimmer.n_links
     bu = np.empty((1, 2))
@@ -352,7 +341,7 @@ def _scipy_runner(m: Scipy, swimmer: Swimmer, field: FieldProgram, table: TwoLin
         tq = link_torques(th, bu[0], swimmer)
         if table is None:
             try:
-                return chain_velocity(th, L, tq, model)
+                return chain_velocity(th, L, tq, model, cargo)
             except np.linalg.LinAlgError as exc:
                 raise IntegrationError(f"the slender-body resistance failed at t = {t:.9g} s, "
                                        f"theta = {th.tolist()}: {exc}") from None
@@ -465,8 +454,9 @@ def simulate_nonlocal(
     _single(swimmer)
     if swimmer.is_local:
         raise ValueError("simulate_nonlocal takes a swimmer with nonlocal hydrodynamics "
-                         "(SlenderBody); RFT swimmers go through magswim.simulate.simulate")
-    if not isinstance(swimmer.hydrodynamics, SlenderBody):
+                         "(SlenderBody) or a cargo; RFT swimmers without cargo go through "
+                         "magswim.simulate.simulate")
+    if not isinstance(swimmer.hydro_model, RFT | SlenderBody):
         raise ValueError(f"unsupported hydrodynamics {swimmer.hydrodynamics!r}")
     if not isinstance(field, FieldProgram):
         raise ValueError(f"field must be a FieldProgram, got {type(field).__name__}")
