@@ -1100,6 +1100,9 @@ def design_group() -> None:
 @click.option("--objective", type=click.Choice(["speed", "efficiency"]), default="speed",
               show_default=True,
               help="Maximise the per-cycle displacement, or the Lighthill efficiency.")
+@click.option("--hydro", type=click.Choice(["rft", "sbt"]), default="rft", show_default=True,
+              help="Resistive force theory (drag ratio 1/2, the paper's) or nonlocal slender "
+                   "body (links L/a = 20; each cell about 2 ms per period).")
 @click.option("--store", default=None,
               help="zarr store (a folder): resumable, each chunk written once; an interrupted "
                    "sweep resumes from it.")
@@ -1107,7 +1110,7 @@ def design_group() -> None:
               help="Run on Dask: 'local' (LocalCluster) or tcp://HOST:PORT.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False),
               default="magswim-out/design", show_default=True)
-def design_sweep_cmd(n, c_max, max_ratio, periods, objective, store, scheduler,
+def design_sweep_cmd(n, c_max, max_ratio, periods, objective, hydro, store, scheduler,
                      out_dir) -> None:
     """Brute-force (c1, c2) sweep of the steady per-cycle displacement and the Lighthill
     efficiency under (1, sin wt); the best cell by --objective, refined locally for speed
@@ -1131,8 +1134,9 @@ def design_sweep_cmd(n, c_max, max_ratio, periods, objective, store, scheduler,
     grid = np.linspace(0.02, c_max, n)
     outs = _Outputs(out_dir)
     res = _work(lambda progress: sweep_magnetizations(
-        grid, grid, max_ratio=mr or None, periods=periods, objective=objective, store=store,
-        scheduler=scheduler, progress=progress), "sweep", kind="count", unit="cells")
+        grid, grid, max_ratio=mr or None, periods=periods, objective=objective, hydro=hydro,
+        store=store, scheduler=scheduler, progress=progress), "sweep", kind="count",
+        unit="cells")
     with outs:
         _savefig(plot_design_heatmap(res), outs.path("design_sweep.png"))
         _write_json(outs.path("design_sweep.json"), res.to_dict())

@@ -332,5 +332,37 @@ def test_floquet_of_a_slender_body_swimmer_is_its_simulated_limit_cycle():
     assert r.converged and r.stable
     assert r.displacement[0] == pytest.approx(tr.per_period_displacement()[-1][0], rel=1e-7)
     assert 0 < abs(r.multipliers[1]) < abs(r.multipliers[0]) < 1
-    with pytest.raises(ValueError, match="do not apply to nonlocal"):
-        floquet(sw, u, transient_block=3)
+    # the transient's blocks do not change the orbit
+    r3 = floquet(sw, u, transient_block=3)
+    assert np.allclose(r3.theta, r.theta, atol=1e-8)
+    with pytest.raises(TypeError):
+        floquet(sw, u, transient_blocks=3)
+
+
+def test_floquet_batch_of_swimmers_that_go_the_models_way():
+    """A nonlocal swimmer under several fields: floquet_batch is floquet per field. An RFT
+    swimmer with a vanishing cargo (the model way: central differences of simulated periods)
+    against the same swimmer without it (compiled variational equations): orbit, multipliers
+    (the small one through Liouville) and displacement agree."""
+    from magswim.analysis import floquet_batch
+    from magswim.hydro import Cargo, SlenderBody
+    from magswim.presets import PAPER, paper_swimmer
+
+    sb = paper_swimmer().replace(hydrodynamics=SlenderBody(PAPER.viscosity, PAPER.link_radius))
+    fields = [classic(PAPER.b0, PAPER.omega), classic(PAPER.b0, 1.5 * PAPER.omega)]
+    rb = floquet_batch(sb, fields)
+    assert len(rb) == 2 and rb.converged.all()
+    for i, f in enumerate(fields):
+        one = floquet(sb, f)
+        assert np.allclose(rb.theta[i], one.theta, atol=1e-12)
+        assert np.allclose(rb.multipliers[i], one.multipliers, atol=1e-12)
+        assert rb[i].harmonics is not None
+    assert not np.allclose(rb.displacement[0], rb.displacement[1])
+    plain = paper_swimmer()
+    tiny = plain.replace(cargo=Cargo(1e-15, PAPER.viscosity))
+    var = floquet_batch(plain, fields)
+    fd = floquet_batch(tiny, fields)
+    assert np.allclose(fd.theta, var.theta, atol=1e-8)
+    np.testing.assert_allclose(fd.multipliers.real, var.multipliers.real, rtol=1e-5)
+    np.testing.assert_allclose(fd.displacement, var.displacement, rtol=1e-7,
+                               atol=1e-12 * PAPER.link_length)

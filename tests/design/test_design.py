@@ -208,3 +208,51 @@ def test_cli_design_sweep_by_efficiency(tmp_path):
     assert d["objective"] == "efficiency" and d["optimum"] is None
     bad = CliRunner().invoke(main, ["design", "sweep", "--objective", "fastest"])
     assert bad.exit_code == 2 and "--objective" in bad.output
+
+
+def test_nonlocal_cells_are_in_their_own_normalisation_and_match_the_steady_state():
+    """The "sbt" sweep: each cell's swimmer has the magneto-viscous numbers (c1, c2) in units
+    of its own slender-body normal drag (Swimmer.groups), its transient estimate approaches
+    the exact steady state (Newton on the stroboscopic map by central differences), and its
+    efficiency is that of analysis.efficiency on a separate simulate run."""
+    from magswim.analysis import efficiency
+    from magswim.design.magnetization import _sbt_swimmers
+    from magswim.fields import classic
+    from magswim.simulate import Dop853, simulate
+
+    c1, c2 = np.array([0.3, 0.2]), np.array([0.6, 0.25])
+    for sw, a, b in zip(_sbt_swimmers(c1, c2), c1, c2, strict=True):
+        assert not sw.is_local
+        np.testing.assert_allclose(sw.groups(1.0, 1.0).magnetoviscous_t, [a, b], rtol=1e-12)
+    cells = magnetization_cells(c1, c2, periods=30, rtol=1e-10, atol=1e-12, hydro="sbt")
+    exact = steady_displacement(c1, c2, hydro="sbt")
+    np.testing.assert_allclose(cells["dx"], exact[:, 0], rtol=1e-4)
+    assert np.all(cells["residual"] < 1e-4)
+    rft = magnetization_cells(c1, c2, periods=30, rtol=1e-10, atol=1e-12)
+    assert np.all(np.abs(cells["dx"]) < 0.8 * np.abs(rft["dx"]))  # the links' interaction
+    sw = _sbt_swimmers(c1[:1], c2[:1])[0]
+    tr = simulate(sw, classic(1.0, 1.0), (0, 30 * 2 * np.pi), np.zeros(4),
+                  method=Dop853(rtol=1e-11, atol=1e-13))
+    assert cells["efficiency"][0] == pytest.approx(efficiency(tr).lighthill_efficiency,
+                                                   rel=1e-6)
+
+
+def test_cli_design_sweep_with_nonlocal_hydrodynamics(tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from magswim.cli import main
+
+    r = CliRunner().invoke(main, ["design", "sweep", "--n", "3", "--periods", "5", "--hydro",
+                                  "sbt", "--out", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    d = json.loads((tmp_path / "design_sweep.json").read_text())
+    g = np.linspace(0.02, 1.0, 3)
+    want = sweep_magnetizations(g, g, periods=5, hydro="sbt")
+    assert d["hydro"] == "sbt"
+    np.testing.assert_allclose(d["dx"], want.dx, rtol=1e-12)
+    bad = CliRunner().invoke(main, ["design", "sweep", "--hydro", "bem"])
+    assert bad.exit_code == 2 and "--hydro" in bad.output
+    with pytest.raises(ValueError, match="hydro must be one of"):
+        sweep_magnetizations(g, g, hydro="bem")

@@ -44,3 +44,43 @@ def test_slender_body_J_is_the_models_kinematic_velocity_and_curl_grid_runs():
         J(np.zeros(3), Swimmer(lengths=[1e-3] * 3, volumes=[1e-12] * 3, magnetization=1.0,
                                m_t=[1.0] * 3, m_n=0.0,
                                hydrodynamics=SlenderBody(1.0, 5e-5)))
+
+
+def test_nonlocal_loop_displacement_three_ways():
+    """For a SlenderBody swimmer driven around the paper's red loop by the inverted field
+    u = H^-1 theta_dot (H from the model's resistance): the line integral of J (from the
+    resistance), the Stokes integral of curl J (central differences) and the simulated
+    displacement (the two-link table, compiled) agree."""
+    from magswim.geometry import line_integral, red_loop, simulate_loop, stokes_integral
+
+    sw = _with(SlenderBody(PAPER.viscosity, PAPER.link_radius))
+    loop = red_loop()
+    li = line_integral(loop, sw, n=128)
+    si = stokes_integral(loop, sw, n=128, n_radial=20)
+    sim = simulate_loop(loop, sw, PAPER.omega, rtol=1e-10, atol=1e-13)
+    scale = abs(li[0])
+    assert scale > 0.05 * PAPER.link_length  # it swims (0.35 mm per cycle)
+    assert np.abs(si - li).max() < 1e-6 * scale
+    assert np.abs(sim.displacement - li).max() < 1e-6 * scale
+    assert sim.tracking_error < 1e-6
+    # the test can fail: RFT at the paper's drag ratio goes 65 % farther
+    assert line_integral(loop, paper_swimmer(), n=128)[0] > 1.5 * li[0]
+
+
+def test_nonlocal_inversion_and_its_singular_set():
+    from magswim.geometry.control import inverse_field, moment_determinant
+    from magswim.model import kinematics as K
+
+    sw = _with(SlenderBody(PAPER.viscosity, PAPER.link_radius))
+    rng = np.random.default_rng(4)
+    th = rng.uniform(-2.0, 2.0, (12, 2))
+    th[:, 1] = th[:, 0] + rng.uniform(-2.0, 2.0, 12)
+    td = rng.normal(size=(12, 2))
+    u = inverse_field(th, td, sw)
+    np.testing.assert_allclose(K.rhs(th, u, sw)[:, 2:], td, rtol=1e-9, atol=1e-12)
+    # det H vanishes where the moments are parallel (the straight swimmer), as for RFT
+    straight = np.array([[0.4, 0.4], [-1.0, -1.0]])
+    H = K.H_matrix(straight, sw)
+    assert np.abs(np.linalg.det(H)).max() < 1e-12 * np.abs(np.linalg.det(K.H_matrix(th, sw))).max()
+    assert np.all(np.sign(np.linalg.det(K.H_matrix(th, sw))) == np.sign(
+        moment_determinant(th, sw)))

@@ -103,9 +103,9 @@ def test_rft_only_paths_refuse_a_slender_body_swimmer():
     with pytest.raises(ValueError, match=msg):
         sb.packed()
     with pytest.raises(ValueError, match=msg):
-        kinematics.rhs(np.zeros(2), np.array([1e-3, 0.0]), sb)
-    with pytest.raises(ValueError, match=msg):
-        kinematics.G_matrix(np.zeros(2), sb)
+        kinematics.connection(np.zeros(2), sb)  # the RFT force integrals written out
+    # the mobility takes the model's way instead (tests/simulate/test_batch_model_way.py)
+    assert np.all(np.isfinite(kinematics.G_matrix(np.zeros(2), sb)))
     # one line
     with pytest.raises(ValueError) as exc:
         sb.packed()

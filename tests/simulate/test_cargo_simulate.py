@@ -144,8 +144,8 @@ def test_efficiency_counts_the_cargo():
 def test_cargo_swimmers_are_single_and_checked():
     plain = paper_swimmer()
     sw = plain.replace(cargo=hydro.Cargo(3e-4, MU))
-    with pytest.raises(ValueError, match="simulate_batch supports"):
-        simulate_batch(sw, FIELD, (0.0, T), np.zeros(4))
+    with pytest.raises(ValueError, match="'radau5' is not available"):
+        simulate_batch(sw, FIELD, (0.0, T), np.zeros((2, 4)), method="radau5")
     with pytest.raises(ValueError, match="packed"):
         sw.packed()
     with pytest.raises(ValueError, match="cannot be batched"):

@@ -212,8 +212,9 @@ def test_equal_links_do_not_swim_with_slender_body_hydrodynamics():
 # ------------------------------------------------------------------ (f) refusals
 def test_rft_only_paths_refuse_with_one_line():
     sw = _sb()
-    with pytest.raises(ValueError, match="simulate_batch supports resistive force theory only"):
-        simulate_batch(sw, [FIELD, FIELD], (0.0, T), np.zeros(4))
+    # a batch runs its samples the model's way, with that path's methods only
+    with pytest.raises(ValueError, match="'rk4' is not available for nonlocal"):
+        simulate_batch(sw, [FIELD, FIELD], (0.0, T), np.zeros(4), method=RK4(dt=0.01))
     for method, word in ((RK4(dt=0.01), "'rk4' is not available"),
                          (Radau5(), "'radau5' is not available"), ("rk4", "'rk4'")):
         with pytest.raises(ValueError, match=word) as exc:

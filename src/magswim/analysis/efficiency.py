@@ -109,7 +109,11 @@ def generalized_forces(theta, u, swimmer: Swimmer) -> np.ndarray:
 
 def translational_resistance(theta, swimmer: Swimmer) -> np.ndarray:
     """``R_pp (..., 2, 2)`` [N s/m]: force to drag the chain rigidly, in its shape ``theta``,
-    per unit velocity, by resistive force theory (``sum_i L_i (xi_t t t^T + xi_n n n^T)``)."""
+    per unit velocity: by resistive force theory (``sum_i L_i (xi_t t t^T + xi_n n n^T)``), or
+    for a swimmer that goes the model's way (a nonlocal model, a cargo) the translational block
+    of :meth:`magswim.model.Swimmer.resistance` (the cargo included)."""
+    if not swimmer.is_local:
+        return swimmer.resistance(theta)[..., :2, :2]
     th = np.asarray(theta, float)
     L = swimmer.lengths
     xt, xn = swimmer.xi_t * L, swimmer.xi_n * L
@@ -179,10 +183,8 @@ def efficiency(trajectory: Trajectory, period: float | None = None, *, cycle: in
     U = disp / T
     if resistance is not None:
         Rpp = np.asarray(resistance(th), float)
-    elif sw.is_local:
-        Rpp = translational_resistance(th, sw)
     else:
-        Rpp = sw.resistance(th)[:, :2, :2]  # the model's, with the cargo
+        Rpp = translational_resistance(th, sw)  # the swimmer's model, with its cargo
     if Rpp.shape != (points, 2, 2):
         raise ValueError(f"resistance must return shape ({points}, 2, 2), got {Rpp.shape}")
     tow = float(U @ Rpp.mean(0) @ U)

@@ -558,6 +558,12 @@ def floquet_batch(
     require_range("max_step", max_step, gt=0.0)
     require_range("transient_tol", transient_tol, gt=0.0)
     require_int("transient_block", transient_block, ge=1)
+    if isinstance(swimmers, Swimmer) and not swimmers.is_local:
+        return _floquet_batch_model_way(
+            swimmers, fields, theta_guess, t0=t0, period=period, winding=winding,
+            transient_periods=transient_periods, tol=tol, max_iter=max_iter, max_step=max_step,
+            rtol=rtol, atol=atol, harmonics=harmonics, n_samples=n_samples,
+            transient_tol=transient_tol, transient_block=transient_block)
     nsw = swimmers.batch_shape[0] if isinstance(swimmers, Swimmer) and swimmers.batch_shape \
         else 1
     nf = 1 if isinstance(fields, FieldProgram) else len(fields)
@@ -719,11 +725,54 @@ def floquet(
 FD_STEP = 1e-6
 
 
+def _floquet_batch_model_way(swimmer: Swimmer, fields, theta_guess, *, t0, period, winding,
+                             **kwargs) -> FloquetBatch:
+    """:func:`floquet_batch` of a swimmer that goes the model's way (a nonlocal model or a
+    cargo; single by construction): :func:`_floquet_nonlocal` for each (field, guess, period,
+    winding) sample, stacked."""
+    flist = [fields] if isinstance(fields, FieldProgram) else list(fields)
+    if not flist or not all(isinstance(f, FieldProgram) for f in flist):
+        raise ValueError("fields must be a FieldProgram or a non-empty list of them")
+    n = swimmer.n_links
+    ng = 1 if theta_guess is None or np.ndim(theta_guess) < 2 else np.shape(theta_guess)[0]
+    B = max(len(flist), ng)
+    if len(flist) not in (1, B):
+        raise ValueError(f"batch sizes differ: {len(flist)} fields and {ng} theta guesses")
+    guesses = (np.zeros((B, n)) if theta_guess is None
+               else check_theta("theta_guess", theta_guess, n, B))
+    periods = [None] * B if period is None else np.broadcast_to(
+        np.asarray(period, dtype=float), (B,)).tolist()
+    winds = [None] * B if winding is None else np.broadcast_to(
+        np.asarray(winding), (B, n)).tolist()
+    res = [_floquet_nonlocal(swimmer, flist[i] if len(flist) > 1 else flist[0], guesses[i],
+                             t0=t0, period=periods[i], winding=winds[i], **kwargs)
+           for i in range(B)]
+
+    def col(name):
+        return np.stack([getattr(r, name) for r in res])
+
+    def harm(name):
+        return np.stack([np.full(n, np.nan) if r.harmonics is None
+                         else getattr(r.harmonics, name) for r in res])
+
+    return FloquetBatch(
+        theta=col("theta"), winding=col("winding").astype(np.int64), t0=float(res[0].t0),
+        period=col("period").astype(float), monodromy=col("monodromy"),
+        multipliers=col("multipliers"), classification=[r.classification for r in res],
+        stable=col("stable"), converged=col("converged"), residual=col("residual"),
+        iterations=col("iterations").astype(np.int64), log_det=col("log_det"),
+        displacement=col("displacement"), amplitude=harm("amplitude"), phase=harm("phase"),
+        offset=harm("offset"), distortion=harm("distortion"),
+        rotation=np.stack([np.asarray(r.info["rotation"], float) for r in res]),
+        resolution=col("resolution"), from_liouville=col("from_liouville"))
+
+
 def _floquet_nonlocal(swimmer: Swimmer, field: FieldProgram, theta_guess=None, *,
                       t0: float = 0.0, period=None, winding=None, transient_periods: int = 40,
                       tol: float = 1e-9, max_iter: int = 30, max_step: float = 0.5,
                       rtol: float = 1e-11, atol: float = 1e-13, harmonics: bool = True,
-                      n_samples: int = 128, **unused) -> FloquetResult:
+                      n_samples: int = 128, transient_tol: float = 1e-4,
+                      transient_block: int = 5) -> FloquetResult:
     """:func:`floquet` for a swimmer with nonlocal hydrodynamics (``Swimmer(hydrodynamics=
     SlenderBody(...))``), whose variational equations are not compiled: the stroboscopic map
     ``S`` by :func:`magswim.simulate.simulate` (the swimmer's own model), its Jacobian by
@@ -734,9 +783,6 @@ def _floquet_nonlocal(swimmer: Swimmer, field: FieldProgram, theta_guess=None, *
     from ..simulate import Dop853, simulate
     from ..simulate.hydro import velocity
 
-    if unused:
-        raise ValueError(f"{sorted(unused)} do not apply to nonlocal swimmers (floquet of a "
-                         f"swimmer with hydrodynamics={swimmer.hydrodynamics!r})")
     t0 = _validate_common(t0, rtol, atol)
     require_int("transient_periods", transient_periods, ge=0)
     require_int("max_iter", max_iter, ge=1)
@@ -752,8 +798,19 @@ def _floquet_nonlocal(swimmer: Swimmer, field: FieldProgram, theta_guess=None, *
                         save_at=[t0, t0 + T]).q[-1]
 
     th = np.zeros(n) if theta_guess is None else np.asarray(theta_guess, float).copy()
-    for _ in range(transient_periods):
-        th = S(th)[2:]
+    rotation = np.full(n, np.nan)
+    done = 0
+    while done < transient_periods:  # blocks of periods until the stroboscopic step settles
+        nb = min(transient_block, transient_periods - done)
+        ts = t0 + T * np.arange(nb + 1)
+        strobe = simulate(swimmer, field, (ts[0], ts[-1]), np.concatenate([[0.0, 0.0], th]),
+                          method=method, save_at=ts).q[:, 2:]
+        th = strobe[-1].copy()
+        done += nb
+        rotation = (strobe[-1] - strobe[0]) / (2 * np.pi * nb)
+        step = strobe[-1] - strobe[-2]
+        if np.max(np.abs(step - 2 * np.pi * np.round(step / (2 * np.pi)))) <= transient_tol:
+            break
     k = (np.round((S(th)[2:] - th) / (2 * np.pi)) if winding is None
          else np.asarray(winding, float))
     it, res, converged = 0, math.inf, False
@@ -802,5 +859,6 @@ def _floquet_nonlocal(swimmer: Swimmer, field: FieldProgram, theta_guess=None, *
         stable=bool(converged and np.all(np.abs(mu) < 1)), converged=converged,
         residual=res, iterations=it, log_det=log_det, displacement=disp, harmonics=h,
         info={"method": "central differences of simulate() (nonlocal hydrodynamics)",
-              "fd_step": FD_STEP, "hydrodynamics": repr(swimmer.hydrodynamics)},
+              "fd_step": FD_STEP, "hydrodynamics": swimmer.describe_hydrodynamics(),
+              "rotation": rotation.tolist(), "transient_periods": done},
         resolution=resolution, from_liouville=from_l)

@@ -96,9 +96,30 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+#: Hydrodynamic models of the sweep: ``"rft"`` (the paper's, at ``drag_ratio``) and ``"sbt"``
+#: (nonlocal slender body, :class:`magswim.hydro.SlenderBody`, links of aspect ratio
+#: :data:`SBT_ASPECT_RATIO`; ``c_i`` then refers to the links' free-space slender-body normal
+#: drag ``4 pi mu / (ln(L/a) + 1/2)``).
+HYDRO_MODELS = ("rft", "sbt")
+#: ``L / a`` of the links in the ``"sbt"`` sweep: the paper's swimmer's (5 mm / 0.25 mm).
+SBT_ASPECT_RATIO = 20.0
+
+
 def _swimmers(c1, c2, drag_ratio: float) -> Swimmer:
     c = np.stack([np.asarray(c1, float).reshape(-1), np.asarray(c2, float).reshape(-1)], -1)
     return Swimmer.from_groups(magnetoviscous_t=c, drag_ratio=drag_ratio)
+
+
+def _sbt_swimmers(c1, c2) -> list[Swimmer]:
+    """One nonlocal swimmer per cell (they share one two-link table: same links and model),
+    in the units of :func:`_swimmers` (``L_1 = 1``, ``mu = 1``, ``B0 = omega = 1``)."""
+    from ..hydro import SlenderBody, slender_body_coefficients
+
+    model = SlenderBody(1.0, 1.0 / SBT_ASPECT_RATIO)
+    xi_n = float(slender_body_coefficients(1.0, SBT_ASPECT_RATIO)[1])
+    return [Swimmer.from_groups(magnetoviscous_t=[a, b], xi_n=xi_n).replace(hydrodynamics=model)
+            for a, b in zip(np.asarray(c1, float).reshape(-1), np.asarray(c2, float).reshape(-1),
+                            strict=True)]
 
 
 def _check_axis(name: str, v) -> np.ndarray:
@@ -131,10 +152,12 @@ def feasible(c1, c2, max_ratio: float | None) -> np.ndarray:
 
 
 def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
-                        rtol: float = 1e-6, atol: float = 1e-9) -> dict:
+                        rtol: float = 1e-6, atol: float = 1e-9, hydro: str = "rft") -> dict:
     """Transient per-cycle displacement for arrays ``c1, c2`` of any (equal) shape.
 
-    One ``simulate_batch`` call from ``q(0) = 0``; also the sweep cell function of
+    One ``simulate_batch`` call from ``q(0) = 0`` (``hydro="rft"``), or one ``simulate`` per
+    cell through the shared two-link table (``hydro="sbt"``, :data:`HYDRO_MODELS`;
+    ``drag_ratio`` is then unused); also the sweep cell function of
     :func:`sweep_magnetizations` (module-level, so picklable for :func:`magswim.sweeps.map`).
 
     Returns
@@ -150,16 +173,17 @@ def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
     shape = np.broadcast_shapes(c1.shape, c2.shape)
     c1, c2 = np.broadcast_to(c1, shape), np.broadcast_to(c2, shape)
     n = int(np.prod(shape))
+    require_choice("hydro", hydro, HYDRO_MODELS)
+    if hydro == "sbt":
+        return _sbt_cells(c1, c2, shape, periods, rtol, atol)
     # batches of >= 2 with a writable (B, 4) start keep simulate_batch on one compiled
     # specialisation (numba specialises on read-only arrays, which a batch of 1 produces)
     pad = 1 if n == 1 else 0
     sw = _swimmers(np.append(c1.ravel(), c1.ravel()[:pad]), np.append(c2.ravel(),
                                                                     c2.ravel()[:pad]), drag_ratio)
     T = TWO_PI
-    bounds = T * np.arange(periods + 1)
     # the last period on a uniform grid too: the periodic trapezoidal rule of the efficiency
-    grid = (periods - 1) * T + T * np.arange(EFFICIENCY_POINTS) / EFFICIENCY_POINTS
-    save = np.union1d(bounds, grid)
+    bounds, grid, save = _cell_grids(periods)
     u = classic(1.0, 1.0)
     # each cell integrated on its own (not in lockstep blocks), so that a cell's value does not
     # depend on how a sweep is chunked (a resumed sweep on a store equals the in-memory one)
@@ -179,6 +203,37 @@ def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
         "first_dx": (q[:, 1, 0] - q[:, 0, 0]).reshape(shape),
         "efficiency": eff.reshape(shape),
     }
+
+
+def _cell_grids(periods: int):
+    """Period boundaries and the last period's uniform grid (the efficiency's trapezoidal
+    rule), their union the saved times."""
+    T = TWO_PI
+    bounds = T * np.arange(periods + 1)
+    grid = (periods - 1) * T + T * np.arange(EFFICIENCY_POINTS) / EFFICIENCY_POINTS
+    return bounds, grid, np.union1d(bounds, grid)
+
+
+def _sbt_cells(c1, c2, shape, periods: int, rtol: float, atol: float) -> dict:
+    """:func:`magnetization_cells` of nonlocal swimmers: each cell simulated on its own (the
+    same value whatever the chunking)."""
+    from ..simulate import simulate
+
+    bounds, grid, save = _cell_grids(periods)
+    u = classic(1.0, 1.0)
+    m = Dop853(rtol=rtol, atol=atol)
+    out = {k: np.empty(c1.size) for k in _CELL_OUTPUTS}
+    for k, sw in enumerate(_sbt_swimmers(c1, c2)):
+        tr = simulate(sw, u, (0.0, periods * TWO_PI), np.zeros(4), method=m, save_at=save)
+        q = tr.q[np.searchsorted(tr.t, bounds)]
+        last = q[-1] - q[-2]
+        step = last[2:]
+        out["dx"][k], out["dy"][k] = last[0], last[1]
+        out["residual"][k] = np.max(np.abs(step - TWO_PI * np.round(step / TWO_PI)))
+        out["first_dx"][k] = q[1, 0] - q[0, 0]
+        out["efficiency"][k] = _lighthill(tr.q[None, np.searchsorted(tr.t, grid)], u(grid), sw,
+                                          last[None, :2], TWO_PI)[0]
+    return {k: v.reshape(shape) for k, v in out.items()}
 
 
 _CELL_OUTPUTS = ("dx", "dy", "residual", "first_dx", "efficiency")
@@ -205,15 +260,23 @@ def _lighthill(q, u, sw: Swimmer, disp, T: float) -> np.ndarray:
 
 
 def steady_displacement(c1, c2, *, drag_ratio: float = 0.5, transient_periods: int = 60,
-                        tol: float = 1e-10) -> np.ndarray:
+                        tol: float = 1e-10, hydro: str = "rft") -> np.ndarray:
     """Exact steady per-cycle displacement ``(..., 2)`` [L_1] on the periodic orbit (Newton on
-    the stroboscopic map), for arrays ``c1, c2``; NaN where no orbit converged."""
+    the stroboscopic map), for arrays ``c1, c2``; NaN where no orbit converged. ``hydro``: as
+    :func:`magnetization_cells`."""
     c1 = np.asarray(c1, float)
     c2 = np.asarray(c2, float)
     shape = np.broadcast_shapes(c1.shape, c2.shape)
+    require_choice("hydro", hydro, HYDRO_MODELS)
+    kw = {"transient_periods": transient_periods, "tol": tol, "harmonics": False,
+          "rtol": 1e-10, "atol": 1e-12}
+    if hydro == "sbt":
+        rs = [floquet_batch(sw, classic(1.0, 1.0), **kw)
+              for sw in _sbt_swimmers(np.broadcast_to(c1, shape), np.broadcast_to(c2, shape))]
+        d = np.stack([np.where(r.converged[0], r.displacement[0], np.nan) for r in rs])
+        return d.reshape(*shape, 2)
     sw = _swimmers(np.broadcast_to(c1, shape), np.broadcast_to(c2, shape), drag_ratio)
-    r = floquet_batch(sw, classic(1.0, 1.0), transient_periods=transient_periods, tol=tol,
-                      harmonics=False, rtol=1e-10, atol=1e-12)
+    r = floquet_batch(sw, classic(1.0, 1.0), **kw)
     d = np.where(r.converged[:, None], r.displacement, np.nan)
     return d.reshape(*shape, 2)
 
@@ -280,6 +343,9 @@ class MagnetizationSweep:
         Lighthill efficiency of the last simulated period (dimensionless).
     objective : str
         What ``best_grid`` maximises: ``"speed"`` (``|dx|``) or ``"efficiency"``.
+    hydro : str
+        The hydrodynamic model (:data:`HYDRO_MODELS`): ``"rft"`` at ``drag_ratio`` or
+        ``"sbt"`` (nonlocal; ``drag_ratio`` unused).
     """
 
     c1: np.ndarray
@@ -298,6 +364,7 @@ class MagnetizationSweep:
     info: dict = field(default_factory=dict)
     efficiency: np.ndarray | None = None
     objective: str = "speed"
+    hydro: str = "rft"
 
     def to_dict(self) -> dict:
         return {
@@ -309,7 +376,7 @@ class MagnetizationSweep:
             "optimum": self.optimum.to_dict() if self.optimum else None, "paper": self.paper,
             "periods": self.periods, "drag_ratio": self.drag_ratio, "info": dict(self.info),
             "efficiency": None if self.efficiency is None else self.efficiency.tolist(),
-            "objective": self.objective,
+            "objective": self.objective, "hydro": self.hydro,
         }
 
     def to_dataset(self):
@@ -322,7 +389,7 @@ class MagnetizationSweep:
         return xr.Dataset(dv, coords={"c1": self.c1, "c2": self.c2},
                           attrs={"max_ratio": -1.0 if self.max_ratio is None else self.max_ratio,
                                  "periods": self.periods, "drag_ratio": self.drag_ratio,
-                                 "objective": self.objective})
+                                 "objective": self.objective, "hydro": self.hydro})
 
 
 def refine_optimum(
@@ -332,6 +399,7 @@ def refine_optimum(
     max_ratio: float | None = 2.0,
     bounds=((1e-3, 10.0), (1e-3, 10.0)),
     drag_ratio: float = 0.5,
+    hydro: str = "rft",
 ) -> Optimum:
     """Maximise the exact steady ``|dx|`` from a start ``(c1, c2)`` (``scipy.optimize``, SLSQP,
     with the linear ratio constraints ``c2 <= r c1`` and ``c1 <= r c2``).
@@ -350,7 +418,8 @@ def refine_optimum(
 
     def f(z):
         count[0] += 1
-        d = steady_displacement(math.exp(z[0]), math.exp(z[1]), drag_ratio=drag_ratio)
+        d = steady_displacement(math.exp(z[0]), math.exp(z[1]), drag_ratio=drag_ratio,
+                                hydro=hydro)
         v = abs(float(d[0]))
         return -v if math.isfinite(v) else 0.0
 
@@ -363,7 +432,7 @@ def refine_optimum(
     sol = minimize(f, z0, method="SLSQP", bounds=np.log(b), constraints=cons,
                    options={"ftol": 1e-10, "eps": 1e-5, "maxiter": 100})
     x1, x2 = (float(v) for v in np.exp(sol.x))
-    d = float(steady_displacement(x1, x2, drag_ratio=drag_ratio)[0])
+    d = float(steady_displacement(x1, x2, drag_ratio=drag_ratio, hydro=hydro)[0])
     ratio = x2 / x1
     active = r is not None and (abs(math.log(ratio)) >= math.log(r) - 1e-6)
     return Optimum(x1, x2, d, ratio, bool(active), bool(sol.success), str(sol.message),
@@ -379,6 +448,7 @@ def sweep_magnetizations(
     drag_ratio: float = 0.5,
     refine: bool = True,
     objective: str = "speed",
+    hydro: str = "rft",
     rtol: float = 1e-6,
     atol: float = 1e-9,
     store=None,
@@ -405,6 +475,11 @@ def sweep_magnetizations(
     objective : {"speed", "efficiency"}
         What the best cell maximises: ``|dx|`` per cycle (the paper's), or the Lighthill
         efficiency of the last period (:mod:`magswim.analysis.efficiency`).
+    hydro : {"rft", "sbt"}
+        Resistive force theory at ``drag_ratio`` (the paper's), or nonlocal slender-body
+        hydrodynamics (:data:`HYDRO_MODELS`: links of aspect ratio :data:`SBT_ASPECT_RATIO`,
+        each cell simulated on its own through the shared two-link table; about 2 ms per
+        period).
     rtol, atol : float
         Integrator tolerances of the sweep.
     store, scheduler, chunks, max_workers, progress
@@ -420,6 +495,7 @@ def sweep_magnetizations(
     c2 = np.linspace(0.02, 1.0, 50) if c2 is None else _check_axis("c2", c2)
     r = _check_ratio(max_ratio)
     require_choice("objective", objective, ("speed", "efficiency"))
+    require_choice("hydro", hydro, HYDRO_MODELS)
     require_int("periods", periods, ge=2)
     require_range("drag_ratio", drag_ratio, gt=0.0)
     require_range("rtol", rtol, gt=0.0, lt=1.0)
@@ -430,7 +506,7 @@ def sweep_magnetizations(
                          f" (c1 in [{c1.min():g}, {c1.max():g}], c2 in [{c2.min():g}, "
                          f"{c2.max():g}])")
     static = {"drag_ratio": float(drag_ratio), "periods": int(periods), "rtol": float(rtol),
-              "atol": float(atol)}
+              "atol": float(atol), "hydro": hydro}
     if store is not None or scheduler is not None:
         from .. import sweeps
 
@@ -466,13 +542,13 @@ def sweep_magnetizations(
         lo = max(1e-3, 0.5 * min(c1[c1 > 0].min(), c2[c2 > 0].min()))
         hi = 2.0 * max(c1.max(), c2.max())
         opt = refine_optimum(bc1, bc2, max_ratio=r, bounds=((lo, hi), (lo, hi)),
-                             drag_ratio=drag_ratio)
+                             drag_ratio=drag_ratio, hydro=hydro)
     pc1, pc2 = paper_choice()
-    pd = float(steady_displacement(pc1, pc2, drag_ratio=drag_ratio)[0])
+    pd = float(steady_displacement(pc1, pc2, drag_ratio=drag_ratio, hydro=hydro)[0])
     return MagnetizationSweep(
         c1=c1, c2=c2, dx=out["dx"], dy=out["dy"], residual=out["residual"],
         first_dx=out["first_dx"], feasible=feas, max_ratio=r, best_grid=best, optimum=opt,
         paper={"c1": pc1, "c2": pc2, "dx": pd}, periods=int(periods),
         drag_ratio=float(drag_ratio), info={"rtol": rtol, "atol": atol},
-        efficiency=out["efficiency"], objective=objective,
+        efficiency=out["efficiency"], objective=objective, hydro=hydro,
     )

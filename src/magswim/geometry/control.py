@@ -192,8 +192,9 @@ def loop_control(loop: Loop, swimmer: Swimmer, omega: float, t) -> np.ndarray:
 
 
 def _moment_angles(swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray]:
-    mt = np.broadcast_to(swimmer.moments_t, (*swimmer.batch_shape, swimmer.n_links))
-    mn = np.broadcast_to(swimmer.moments_n, (*swimmer.batch_shape, swimmer.n_links))
+    fmt, fmn = swimmer.field_moments  # with a magnetised cargo's on its link
+    mt = np.broadcast_to(fmt, (*swimmer.batch_shape, swimmer.n_links))
+    mn = np.broadcast_to(fmn, (*swimmer.batch_shape, swimmer.n_links))
     return np.hypot(mt, mn), np.arctan2(mn, mt)
 
 

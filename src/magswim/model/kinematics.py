@@ -73,7 +73,16 @@ def mobility(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray]:
         [rad/(s T)].
     drift : (..., N+2) array
         Velocity due to the joint springs alone [m/s, rad/s] (zero for passive joints).
+
+    Notes
+    -----
+    A swimmer that goes the model's way (:attr:`magswim.model.Swimmer.is_local` False: a
+    ``SlenderBody`` model or a cargo) gets ``G = R^{-1} [0; D]`` and the drift ``R^{-1} [0;
+    s]`` from its resistance :meth:`magswim.model.Swimmer.resistance` (a dense solve per
+    configuration; ``D`` the couples per tesla, ``s`` the springs' torques).
     """
+    if isinstance(swimmer, Swimmer) and not swimmer.is_local:
+        return _mobility_model(theta, swimmer)
     th, par, batch = _prepare(theta, swimmer)
     n = swimmer.n_links
     out = np.empty((th.shape[0], n + 2, 3))
@@ -82,6 +91,26 @@ def mobility(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray]:
     else:
         kernels.mobility_many(th, par, out)
     out = out.reshape(*batch, n + 2, 3)
+    return out[..., :2], out[..., 2]
+
+
+def _mobility_model(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`mobility` from the swimmer's own resistance (model and cargo)."""
+    th = as_float_array("theta", theta, ndim_min=1)
+    require_finite("theta", th)
+    n = swimmer.n_links
+    if th.shape[-1] != n:
+        raise ValueError(
+            f"theta must have N = {n} angles along its last axis, got shape {th.shape}"
+        )
+    R = swimmer.resistance(th)
+    mt, mn = swimmer.field_moments
+    c, s = np.cos(th), np.sin(th)
+    Q = np.zeros((*th.shape[:-1], n + 2, 3))
+    Q[..., 2:, 0] = -mt * s - mn * c  # torque per tesla of Bx
+    Q[..., 2:, 1] = mt * c - mn * s  # ... and of By
+    Q[..., 2:, 2] = swimmer.torques(th, np.zeros(2))  # the springs
+    out = np.linalg.solve(R, Q)
     return out[..., :2], out[..., 2]
 
 

@@ -290,10 +290,7 @@ class Swimmer:
         b = np.asarray(u, dtype=float)
         c, s = np.cos(th), np.sin(th)
         bx, by = b[..., 0:1], b[..., 1:2]
-        mt, mn = self.moments_t, self.moments_n
-        if self.cargo is not None:
-            ct, cn = self.cargo.moment_on_link(self.n_links)
-            mt, mn = mt + ct, mn + cn
+        mt, mn = self.field_moments
         tq = np.array(mt * (c * by - s * bx) - mn * (c * bx + s * by), dtype=float)
         k = self.stiffness
         if np.any(k != 0.0):
@@ -311,6 +308,16 @@ class Swimmer:
     def moments_n(self) -> np.ndarray:
         """Normal magnetic moment of each link ``V h m_n`` [A m^2], shape ``(..., N)``."""
         return self.volumes * self.magnetization[..., None] * self.m_n
+
+    @property
+    def field_moments(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(mu_t, mu_n)``, each ``(..., N)`` [A m^2]: the moments the field turns, per link in
+        its frame: :attr:`moments_t`, :attr:`moments_n` plus a magnetised cargo's on its link
+        (:meth:`magswim.hydro.Cargo.moment_on_link`)."""
+        if self.cargo is None:
+            return self.moments_t, self.moments_n
+        ct, cn = self.cargo.moment_on_link(self.n_links)
+        return self.moments_t + ct, self.moments_n + cn
 
     @property
     def total_length(self) -> np.ndarray:

@@ -362,12 +362,14 @@ class Characterization:
         n_sub = 16
         ts = np.linspace(0.0, periods * T, periods * n_sub + 1)
         fields = [self.u.rotating(float(r)) for r in rates]
+        # a sample that fails (a nonlocal swimmer stepping out can fold beyond its model's
+        # range) does not follow: its states are NaN
         bt = simulate_batch(self.swimmer, fields, (0.0, periods * T), self._q_cycle,
-                            method=self.batch_method, save_at=ts)
+                            method=self.batch_method, save_at=ts, on_failure="nan")
         th = np.unwrap(bt.q[:, :, 2], axis=1)
         h = len(ts) // 2
         body = (th[:, -1] - th[:, h]) / (ts[-1] - ts[h])
-        return np.abs(body - rates) <= 0.02 * np.abs(rates)
+        return np.abs(body - rates) <= 0.02 * np.abs(rates)  # False where NaN
 
     def _step_out(self, sign: float) -> float:
         scan = sign * self.omega * 0.02 * 1.3 ** np.arange(20)

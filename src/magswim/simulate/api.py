@@ -24,7 +24,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .._validate import as_float_array, require_finite, require_int
+from .._validate import as_float_array, require_choice, require_finite, require_int
 from ..fields.program import FieldProgram, stack_tables
 from ..model.swimmer import Swimmer
 from ._chunks import in_chunks
@@ -251,6 +251,7 @@ def simulate_batch(
     save_at=None,
     points_per_period: int = 50,
     progress: Callable[[int, int], None] | None = None,
+    on_failure: str = "raise",
 ) -> BatchTrajectory:
     """Integrate many parameter sets (and optionally many fields) at once, in compiled code.
 
@@ -258,9 +259,12 @@ def simulate_batch(
     ----------
     swimmers : Swimmer
         With ``batch_shape == (B,)`` (see :meth:`Swimmer.stack`), or a single swimmer when
-        ``fields`` is a list. Resistive force theory only (``hydrodynamics`` None or an
-        :class:`magswim.hydro.RFT`): a ``SlenderBody`` swimmer is refused (use
-        :func:`simulate` per sample).
+        ``fields`` is a list or ``q0`` has B rows. A swimmer that goes the model's way
+        (:attr:`magswim.model.Swimmer.is_local` False: a ``SlenderBody`` model or a cargo; it is
+        single) runs its B (field, initial state) samples one after another through
+        :func:`magswim.simulate.hydro.simulate_nonlocal` (its methods: ``method`` None picks that
+        path's default, the compiled two-link table for N = 2); ``stats`` then holds -1 for
+        counts the method does not report.
     fields : FieldProgram or list of B FieldProgram
         A shared program, or one per sample (each compiled to the same number of terms after
         padding).
@@ -274,6 +278,11 @@ def simulate_batch(
     progress : callable ``(samples_done, total)``, optional
         Called as the batch runs, which it then does in about 20 chunks of whole lockstep
         blocks: the results are the same as without it.
+    on_failure : {"raise", "nan"}
+        A failed sample raises :class:`IntegrationError` (the default), or its states are NaN
+        and its status (``stats[:, 0]``) non-zero, the others kept (e.g. a scan in which some
+        samples step out and fold beyond a nonlocal model's range; the model-way samples'
+        messages are in ``info["failures"]``, status :data:`STATUS_MODEL_FAILED`).
 
     Returns
     -------
@@ -283,11 +292,7 @@ def simulate_batch(
     """
     if not isinstance(swimmers, Swimmer):
         raise ValueError(f"swimmers must be a Swimmer, got {type(swimmers).__name__}")
-    if not swimmers.is_local:
-        raise ValueError(
-            "simulate_batch supports resistive force theory only (for now); this swimmer has "
-            f"hydrodynamics={swimmers.hydrodynamics!r}: run magswim.simulate.simulate once per "
-            "sample")
+    require_choice("on_failure", on_failure, ("raise", "nan"))
     if len(swimmers.batch_shape) > 1:
         raise ValueError(f"swimmers must have a 1-D batch, got batch_shape {swimmers.batch_shape}")
     flist = [fields] if isinstance(fields, FieldProgram) else list(fields)
@@ -303,15 +308,13 @@ def simulate_batch(
     if nb_sw not in (1, B) or len(flist) not in (1, B) or nb_q not in (1, B):
         raise ValueError(f"batch sizes differ: {nb_sw} swimmers, {len(flist)} fields and "
                          f"{nb_q} initial states")
+    if not swimmers.is_local:
+        return _batch_model_way(swimmers, flist, t_span, q0, B, method, save_at,
+                                points_per_period, progress, on_failure)
     m = resolve_method(method, DEFAULT_BATCH_METHOD)
     # shared time grid: period boundaries when every field has the same period, and every
     # field's switching times
-    ts_ = as_float_array("t_span", t_span)
-    periods = {f.period for f in flist}
-    period = periods.pop() if len(periods) == 1 else None
-    sws = np.concatenate([f.switch_times(*ts_) for f in flist]) if ts_.shape == (2,) else []
-    stops, save_mask, switch_mask = _time_grid(t_span, save_at, period, sws, points_per_period,
-                                               201)
+    stops, save_mask, switch_mask = _shared_grid(flist, t_span, save_at, points_per_period)
     n_links = swimmers.n_links
     q = _check_q0(q0, n_links, B)
     par = _kernel_array(np.broadcast_to(swimmers.packed(), (B, 7, n_links)))
@@ -326,7 +329,9 @@ def simulate_batch(
     tic = time.perf_counter()
     out, stats = m.solve_batch(problem, progress)
     bad = np.nonzero(stats[:, 0] != 0)[0]
-    if bad.size:
+    if bad.size and on_failure == "nan":
+        out[bad] = np.nan
+    elif bad.size:
         from .methods import status_message
 
         raise IntegrationError(
@@ -336,3 +341,63 @@ def simulate_batch(
     info = {**m.describe(), "wall_s": time.perf_counter() - tic}
     return BatchTrajectory(t=stops[save_mask], q=out, swimmers=swimmers, fields=flist,
                            stats=stats, info=info)
+
+
+def _shared_grid(flist: list, t_span, save_at, points_per_period: int):
+    """The batch's shared time grid: period boundaries when every field has the same period,
+    and every field's switching times."""
+    ts_ = as_float_array("t_span", t_span)
+    periods = {f.period for f in flist}
+    period = periods.pop() if len(periods) == 1 else None
+    sws = np.concatenate([f.switch_times(*ts_) for f in flist]) if ts_.shape == (2,) else []
+    return _time_grid(t_span, save_at, period, sws, points_per_period, 201)
+
+
+#: ``stats[:, 0]`` of a model-way sample (:func:`simulate_batch` of a nonlocal or cargo swimmer)
+#: that failed with ``on_failure="nan"`` (its message is in ``info["failures"]``).
+STATUS_MODEL_FAILED = 10
+
+
+def _batch_model_way(swimmer: Swimmer, flist: list, t_span, q0, B: int, method, save_at,
+                     points_per_period: int, progress, on_failure: str) -> BatchTrajectory:
+    """:func:`simulate_batch` of a swimmer that goes the model's way (a nonlocal model or a
+    cargo; single by construction): the B (field, initial state) samples one after another
+    through :func:`magswim.simulate.hydro.simulate_nonlocal` on the shared output times (for
+    N = 2 every sample reuses the swimmer's one two-link table)."""
+    from .hydro import simulate_nonlocal
+
+    stops, save_mask, _ = _shared_grid(flist, t_span, save_at, points_per_period)
+    q = _check_q0(q0, swimmer.n_links, B)
+    t_out = stops[save_mask]
+    out = np.empty((B, t_out.size, swimmer.n_links + 2))
+    stats = np.zeros((B, 4), dtype=np.int64)
+    tic = time.perf_counter()
+    info: dict = {}
+    failures: dict = {}
+    for i in range(B):
+        f = flist[i] if len(flist) > 1 else flist[0]
+        try:
+            tr = simulate_nonlocal(swimmer, f, t_span, q[i], method=method, save_at=t_out)
+        except IntegrationError as exc:
+            if on_failure == "raise":
+                raise IntegrationError(f"sample {i} of {B} failed: {exc}") from None
+            out[i] = np.nan
+            stats[i] = (STATUS_MODEL_FAILED, -1, -1, -1)
+            failures[i] = str(exc)
+            if progress is not None:
+                progress(i + 1, B)
+            continue
+        out[i] = tr.q
+        info = tr.info
+        stats[i] = (0, info.get("n_fev", -1), info.get("n_accepted", -1),
+                    info.get("n_rejected", -1))
+        if progress is not None:
+            progress(i + 1, B)
+    info = {k: v for k, v in info.items()
+            if k not in ("n_fev", "n_accepted", "n_rejected", "wall_s", "t_events")}
+    info["wall_s"] = time.perf_counter() - tic
+    info["batch_path"] = "samples one after another (the swimmer's model)"
+    if failures:
+        info["failures"] = failures
+    return BatchTrajectory(t=t_out, q=out, swimmers=swimmer, fields=flist, stats=stats,
+                           info=info)

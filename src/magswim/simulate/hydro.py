@@ -98,7 +98,8 @@ TABLE_TOL = 1e-10
 """Tolerance of the two-link tables (relative to ``max |D R D|``; the table reports the error it
 reached, usually far below: 1.3e-13 for the paper's swimmer at degree 64)."""
 TABLE_PHI_MAX = 0.9 * math.pi
-"""Half-width [rad] of the tabulated joint-angle range (the default of ``tabulate_two_link``)."""
+"""Half-width [rad] of the tabulated joint-angle range of nonlocal models (the default of
+``tabulate_two_link``); RFT tables (a cargo swimmer's) cover the whole circle, ``pi``."""
 CACHE_SIZE = 32
 """Tables kept (least recently used dropped first)."""
 
@@ -144,12 +145,14 @@ def two_link_table(swimmer: Swimmer) -> TwoLinkTable:
     cargo = swimmer.cargo
     if cargo is not None:  # the resistance does not depend on the cargo's moment
         cargo = dataclasses.replace(cargo, moment=(0.0, 0.0))
-    key = (tuple(float(v) for v in swimmer.lengths), model, cargo, TABLE_PHI_MAX, TABLE_TOL)
+    # RFT has no folding limit (no interaction between the links): the whole circle
+    phi_max = math.pi if isinstance(model, RFT) else TABLE_PHI_MAX
+    key = (tuple(float(v) for v in swimmer.lengths), model, cargo, phi_max, TABLE_TOL)
     table = _TABLES.get(key)
     if table is None:
         with threadpool_limits(limits=1, user_api="blas"):  # small matrices (see _scipy_runner)
-            table = tabulate_two_link(swimmer.lengths, model, cargo,
-                                      phi_max=TABLE_PHI_MAX, tol=TABLE_TOL)
+            table = tabulate_two_link(swimmer.lengths, model, cargo, phi_max=phi_max,
+                                      tol=TABLE_TOL)
         _TABLES[key] = table
         while len(_TABLES) > CACHE_SIZE:
             _TABLES.popitem(last=False)
@@ -294,11 +297,7 @@ def _compiled_runner(m: Method, swimmer: Swimmer, field: FieldProgram, table: Tw
     coef = _c(table.coefficients)
     geo = np.array([1.0 / table.phi_max, float(table.lengths[0]),
                     float(swimmer.stiffness[0]), float(swimmer.rest_angles[0])])
-    mt, mn = swimmer.moments_t, swimmer.moments_n
-    if swimmer.cargo is not None:  # a moment fixed in its link's frame acts as the link's own
-        ct, cn = swimmer.cargo.moment_on_link(2)
-        mt, mn = mt + ct, mn + cn
-    mom = _c(np.stack([mt, mn]))
+    mom = _c(np.stack(swimmer.field_moments))  # the cargo's moment acts as its link's own
     terms = _c(field.terms)
     tab_t, tab_b = (_c(a) for a in field.tables)
 
