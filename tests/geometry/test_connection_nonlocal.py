@@ -19,15 +19,40 @@ def _with(model):
 
 
 def test_the_resistance_route_reproduces_the_closed_form_for_rft():
-    """The route nonlocal swimmers take (J = -R_pp^-1 R_ptheta from magswim.hydro, curl by
-    central differences), run on an RFT model, against the closed form (paper eq. 8c)."""
+    """The route nonlocal swimmers take (J = -R_pp^-1 R_ptheta from the two-link table, curl J
+    from the table's differentiated Chebyshev series), run on an RFT model, against the closed
+    form (paper eq. 8c)."""
     b = paper_swimmer()
     sw = _with(RFT(xi_t=tuple(b.xi_t), xi_n=tuple(b.xi_n)))
     th = np.random.default_rng(1).uniform(-3, 3, (50, 2))
     j_exact, c_exact = J_and_curl(th, b)
     j_fd, c_fd = _J_and_curl_nonlocal(th, sw)
     assert np.allclose(j_fd, j_exact, rtol=0, atol=1e-12 * np.abs(j_exact).max())
-    assert np.allclose(c_fd, c_exact, rtol=0, atol=1e-8 * np.abs(c_exact).max())
+    assert np.allclose(c_fd, c_exact, rtol=0, atol=1e-12 * np.abs(c_exact).max())
+
+
+def test_nonlocal_curl_is_the_derivative_of_J_and_folded_shapes_are_nan():
+    """curl J (the table's exact derivative) against central differences of J itself; J
+    against the direct (untabulated) resistance; NaN where the links fold beyond 0.9 pi."""
+    from magswim.hydro import chain_resistance
+
+    sw = _with(SlenderBody(PAPER.viscosity, PAPER.link_radius))
+    rng = np.random.default_rng(2)
+    th = rng.uniform(-2.0, 2.0, (20, 2))
+    th[:, 1] = th[:, 0] + rng.uniform(-2.5, 2.5, 20)
+    Jm, curl = J_and_curl(th, sw)
+    h = 1e-5
+    e1, e2 = np.array([h, 0.0]), np.array([0.0, h])
+    fd = ((J(th + e1, sw)[..., 1] - J(th - e1, sw)[..., 1])
+          - (J(th + e2, sw)[..., 0] - J(th - e2, sw)[..., 0])) / (2 * h)
+    np.testing.assert_allclose(curl, fd, rtol=0, atol=1e-7 * np.abs(curl).max())
+    R = chain_resistance(th, sw.lengths, sw.hydrodynamics)
+    direct = -np.linalg.solve(R[:, :2, :2], R[:, :2, 2:])
+    np.testing.assert_allclose(Jm, direct, rtol=0, atol=1e-11 * np.abs(direct).max())
+    folded = J_and_curl(np.array([[0.0, 2.9], [1.0, 1.0 - 3.0]]), sw)
+    assert np.all(np.isnan(folded[0])) and np.all(np.isnan(folded[1]))
+    g = curl_grid(sw, n=13)  # the paper's [-pi, 2 pi]^2 holds folded shapes too
+    assert np.any(np.isnan(g.curl)) and np.any(np.isfinite(g.curl))
 
 
 def test_slender_body_J_is_the_models_kinematic_velocity_and_curl_grid_runs():

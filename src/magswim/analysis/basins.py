@@ -5,7 +5,8 @@ A grid of initial orientations ``theta(t0)`` is integrated for ``periods`` perio
 clustered on the torus; every cluster is refined by Newton's method (:func:`floquet`) into a
 periodic orbit, and each initial condition gets
 
-* ``label``: the index of the orbit it reaches (-1: the stroboscopic step had not settled,
+* ``label``: the index of the orbit it reaches (-2: the integration failed, e.g. a nonlocal
+  swimmer folding beyond its model's range; -1: the stroboscopic step had not settled,
   e.g. a start on the stable manifold of a saddle, or a non-1:1 response);
 * ``lift``: the whole turns ``k`` it picked up on the way, beyond the orbit's own winding
   (``theta_end = theta* + 2 pi (winding * periods + lift)``): for the paper's field a link
@@ -34,6 +35,15 @@ __all__ = ["BasinResult", "Portrait", "basins", "phase_portrait", "torus_distanc
 TWO_PI = 2.0 * np.pi
 
 
+def _batch_of(swimmer: Swimmer, batch: int) -> Swimmer:
+    """The swimmer for a batch of ``batch`` starts: repeated for the compiled RFT kernels, or
+    itself when it goes the model's way (a nonlocal model, a cargo; ``simulate_batch`` then runs
+    the starts one after another)."""
+    if isinstance(swimmer, Swimmer) and not swimmer.is_local:
+        return swimmer
+    return broadcast_swimmer(swimmer, batch)
+
+
 def torus_distance(a, b) -> np.ndarray:
     """Max-norm distance between angle vectors on the torus ``(R / 2 pi Z)^N``; shapes broadcast
     over ``(..., N)``."""
@@ -51,7 +61,7 @@ class BasinResult:
         Grid of ``theta_1(t0)`` and ``theta_2(t0)`` (further links start at ``others``).
     theta0 : (n1, n2, N) array [rad]
     label : (n1, n2) int array
-        Index into ``orbits``, -1 for an unsettled start.
+        Index into ``orbits``, -1 for an unsettled start, -2 for a failed one.
     lift : (n1, n2, N) int array
         Turns picked up (module docstring); 0 where ``label == -1``.
     final : (n1, n2, N) array [rad]
@@ -164,10 +174,12 @@ def basins(
     B = flat.shape[0]
     q0 = np.zeros((B, N + 2))
     q0[:, 2:] = flat
-    sw = broadcast_swimmer(swimmer, B)
+    sw = _batch_of(swimmer, B)
     save = t0 + T * np.array([0.0, periods - 1, periods])
+    # a start that leaves its model's range (a nonlocal swimmer folding, label -2) is marked
     traj = simulate_batch(sw, field, (t0, t0 + periods * T), q0,
-                          method=Dop853(rtol=rtol, atol=atol), save_at=save)
+                          method=Dop853(rtol=rtol, atol=atol), save_at=save,
+                          on_failure="nan")
     q = traj.q
     ti = np.searchsorted(traj.t, save)
     last, prev = q[:, ti[2], 2:], q[:, ti[1], 2:]
@@ -189,6 +201,7 @@ def basins(
         reps.append(last[i].copy())
         label[i] = len(reps) - 1
     final_labels = np.full(B, -1, dtype=np.int64)
+    final_labels[np.any(np.isnan(last), axis=1)] = -2
     for j, rep in enumerate(reps):
         members = np.nonzero(label == j)[0]
         r = floquet(swimmer, field, wrap_angle(rep), t0=t0, transient_periods=0,
@@ -285,7 +298,7 @@ def phase_portrait(
     K = th.shape[0]
     q0 = np.zeros((K, N + 2))
     q0[:, 2:] = th
-    traj = simulate_batch(broadcast_swimmer(swimmer, K), field, (t0, t0 + periods * T), q0,
+    traj = simulate_batch(_batch_of(swimmer, K), field, (t0, t0 + periods * T), q0,
                           method=Dop853(rtol=1e-9, atol=1e-11),
                           points_per_period=points_per_period)
     orb = floquet(swimmer, field, t0=t0)

@@ -150,9 +150,9 @@ def J_and_curl(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray]:
     curl : (..., 2) array [m/rad^2]
         ``dJ_{.,2}/dtheta_1 - dJ_{.,1}/dtheta_2`` for the ``x`` and ``y`` rows.
 
-    A swimmer with nonlocal hydrodynamics (``Swimmer(hydrodynamics=SlenderBody(...))``) gets
-    ``J`` from its model's resistance (:func:`magswim.hydro.chain_resistance`) and ``curl J``
-    by central differences.
+    A swimmer that goes the model's way (``Swimmer(hydrodynamics=SlenderBody(...))`` or with a
+    cargo) gets ``J`` and its exact ``curl J`` from its two-link table (the resistance
+    ``simulate`` integrates; NaN where the links fold beyond the table's range).
     """
     if isinstance(swimmer, Swimmer) and not swimmer.is_local:
         return _J_and_curl_nonlocal(theta, swimmer)
@@ -165,21 +165,16 @@ def J_and_curl(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray]:
     return Jm, curl
 
 
-#: central-difference step [rad] of curl J for nonlocal swimmers
-CURL_FD_STEP = 1e-5
-
-
-def _connection_nonlocal(th: np.ndarray, swimmer: Swimmer) -> np.ndarray:
-    """``J (M, 2, 2)`` from the generalised resistance of the swimmer's model: zero net force,
-    ``R_pp p_dot + R_ptheta theta_dot = 0``, so ``J = -R_pp^-1 R_ptheta``."""
-    R = swimmer.resistance(th)
-    return -np.linalg.solve(R[..., :2, :2], R[..., :2, 2:])
-
-
 def _J_and_curl_nonlocal(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`J_and_curl` of a two-link swimmer with nonlocal hydrodynamics: ``J`` from its
-    model's resistance, ``curl J`` by central differences (step :data:`CURL_FD_STEP`, error
-    ~1e-9 relative)."""
+    """:func:`J_and_curl` of a two-link swimmer that goes the model's way (a nonlocal model, a
+    cargo): from the swimmer's two-link table (:func:`magswim.simulate.hydro.two_link_table`,
+    the resistance ``simulate`` integrates), ``J = -R_pp^-1 R_ptheta`` and its exact derivatives
+    ``dJ/dtheta_k = -R_pp^-1 (dR_ptheta/dtheta_k + dR_pp/dtheta_k J)`` from the table's
+    differentiated Chebyshev series (:meth:`magswim.hydro.TwoLinkTable.resistance_derivatives`).
+    Where the joint angle (modulo 2 pi) is beyond the table's range (a nonlocal swimmer folded
+    onto itself) ``J`` and ``curl J`` are NaN."""
+    from ..simulate.hydro import two_link_table
+
     if swimmer.n_links != 2:
         raise ValueError(f"this function needs a swimmer with N = 2 links, got N = "
                          f"{swimmer.n_links}")
@@ -188,13 +183,21 @@ def _J_and_curl_nonlocal(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarra
     if th.shape[-1] != 2:
         raise ValueError(f"theta must have 2 angles along its last axis, got shape {th.shape}")
     flat = th.reshape(-1, 2)
-    h = CURL_FD_STEP
-    e1, e2 = np.array([h, 0.0]), np.array([0.0, h])
-    Jm = _connection_nonlocal(flat, swimmer)
-    curl = ((_connection_nonlocal(flat + e1, swimmer)[..., 1]
-             - _connection_nonlocal(flat - e1, swimmer)[..., 1])
-            - (_connection_nonlocal(flat + e2, swimmer)[..., 0]
-               - _connection_nonlocal(flat - e2, swimmer)[..., 0])) / (2 * h)
+    table = two_link_table(swimmer)
+    phi = flat[:, 1] - flat[:, 0]
+    phi = phi - 2 * math.pi * np.floor(phi / (2 * math.pi) + 0.5)
+    ok = np.abs(phi) <= table.phi_max
+    Jm = np.full((flat.shape[0], 2, 2), np.nan)
+    curl = np.full((flat.shape[0], 2), np.nan)
+    if np.any(ok):
+        t2 = np.stack([flat[ok, 0], flat[ok, 0] + phi[ok]], -1)
+        R, dR1, dR2 = table.resistance_derivatives(t2)
+        Rpp = R[:, :2, :2]
+        Jo = -np.linalg.solve(Rpp, R[:, :2, 2:])
+        dJ1 = -np.linalg.solve(Rpp, dR1[:, :2, 2:] + dR1[:, :2, :2] @ Jo)
+        dJ2 = -np.linalg.solve(Rpp, dR2[:, :2, 2:] + dR2[:, :2, :2] @ Jo)
+        Jm[ok] = Jo
+        curl[ok] = dJ1[:, :, 1] - dJ2[:, :, 0]
     return Jm.reshape(*th.shape[:-1], 2, 2), curl.reshape(*th.shape[:-1], 2)
 
 

@@ -35,7 +35,13 @@ from scipy.fft import dct
 from .._jit import INLINE, KERNEL
 from .._validate import as_float_array, require_finite, require_int, require_range
 from .cargo import Cargo, resolve_cargo
-from .chain import _check_lengths, _check_model, body_frame_resistance, to_world
+from .chain import (
+    _check_lengths,
+    _check_model,
+    body_frame_resistance,
+    rotation_transform,
+    to_world,
+)
 from .models import RFT, SlenderBody
 
 __all__ = ["TwoLinkTable", "tabulate_two_link"]
@@ -216,6 +222,47 @@ class TwoLinkTable:
         if th.shape[-1] != 2:
             raise ValueError(f"theta must have 2 angles along its last axis, got {th.shape}")
         return to_world(self.resistance_body(th[..., 1] - th[..., 0]), th[..., 0])
+
+    def resistance_derivatives(self, theta: npt.ArrayLike
+                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World-frame ``R`` and its exact derivatives ``dR/dtheta_1``, ``dR/dtheta_2`` at
+        absolute angles ``theta (..., 2)`` [rad], each ``(..., 4, 4)`` (SI; per radian).
+
+        ``R(theta) = T(theta_1) R_body(phi) T(theta_1)^T`` with ``phi = theta_2 - theta_1``:
+        ``dR/dtheta_2 = T R_body' T^T`` and ``dR/dtheta_1 = T' R_body T^T + T R_body T'^T -
+        T R_body' T^T``, with ``R_body'`` from the Chebyshev series differentiated term by term
+        (exact for the interpolant; its error against the model's derivative is that of the
+        table's, amplified by about the degree).
+        """
+        th = as_float_array("theta", theta, ndim_min=1)
+        if th.shape[-1] != 2:
+            raise ValueError(f"theta must have 2 angles along its last axis, got {th.shape}")
+        ph = self._phi(th[..., 1] - th[..., 0])
+        x = ph.reshape(-1) / self.phi_max
+        d = np.array([1.0 / float(self.lengths[0])] * 2 + [1.0, 1.0])
+
+        def unpack(vals):  # (10, M) upper triangles -> (M, 4, 4), unscaled by D
+            R = np.empty((vals.shape[1], 4, 4))
+            R[:, _IU[0], _IU[1]] = vals.T
+            R[:, _IU[1], _IU[0]] = vals.T
+            return R * d[None, :, None] * d[None, None, :]
+
+        cheb = np.polynomial.chebyshev
+        Rb = unpack(cheb.chebval(x, self.coefficients))
+        dRb = unpack(cheb.chebval(x, cheb.chebder(self.coefficients, axis=0))) / self.phi_max
+        c1 = th[..., 0].reshape(-1)
+        T = rotation_transform(c1, 2)
+        dT = np.zeros_like(T)
+        dT[:, 0, 0] = -np.sin(c1)
+        dT[:, 0, 1] = -np.cos(c1)
+        dT[:, 1, 0] = np.cos(c1)
+        dT[:, 1, 1] = -np.sin(c1)
+        Tt, dTt = np.swapaxes(T, -1, -2), np.swapaxes(dT, -1, -2)
+        R = T @ Rb @ Tt
+        dR2 = T @ dRb @ Tt
+        dR1 = dT @ Rb @ Tt + T @ Rb @ dTt - dR2
+        shape = (*th.shape[:-1], 4, 4)
+        return R.reshape(shape), dR1.reshape(shape), dR2.reshape(shape)
 
     def velocity(self, theta: npt.ArrayLike, torques: npt.ArrayLike) -> np.ndarray:
         """``q_dot = R^{-1} (0, 0, tau_1, tau_2)`` from the table.

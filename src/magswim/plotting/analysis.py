@@ -84,7 +84,8 @@ def plot_basins(result, ax=None):
     img = img.reshape(result.label.shape)
     palette = ["#1f77b4", "#2ca02c", "#ff7f0e", "#d62728", "#9467bd", "#8c564b", "#e377c2",
                "#17becf", "#bcbd22", "#7f7f7f"]
-    colors = ["#dddddd" if k[0] < 0 else palette[i % len(palette)] for i, k in enumerate(keys)]
+    colors = ["#dddddd" if k[0] == -1 else "#555555" if k[0] == -2 else palette[i % len(palette)]
+              for i, k in enumerate(keys)]
     ext = [a1[0], a1[-1], a2[0], a2[-1]]
     ax.imshow(img.T, origin="lower", extent=ext, cmap=ListedColormap(colors), aspect="auto",
               interpolation="nearest", vmin=-0.5, vmax=len(keys) - 0.5)
@@ -93,7 +94,8 @@ def plot_basins(result, ax=None):
     handles = []
     for k, c in zip(keys, colors, strict=True):
         share = float(np.mean(img == index[k]))
-        name = "unsettled" if k[0] < 0 else f"orbit {k[0]}, turns {list(k[1])}"
+        name = ("unsettled" if k[0] == -1 else "failed (e.g. folded beyond the model's range)"
+                if k[0] == -2 else f"orbit {k[0]}, turns {list(k[1])}")
         handles.append(mpatches.Patch(color=c, label=f"{name} ({100 * share:.1f} %)"))
     ax.legend(handles=handles, fontsize=7, loc="upper right")
     ax.set_xlabel(r"$\theta_1(0)$ [rad]")

@@ -91,7 +91,8 @@ from .methods import RK4, Dop853, Dopri5, IntegrationError, Method, Scipy, resol
 from .methods import status_message as _status_message
 from .trajectory import Trajectory
 
-__all__ = ["CACHE_SIZE", "TABLE_PHI_MAX", "TABLE_TOL", "clear_table_cache", "describe",
+__all__ = ["CACHE_SIZE", "TABLE_PHI_MAX", "TABLE_TOL", "TableRangeError", "clear_table_cache",
+           "describe",
            "link_torques", "simulate_nonlocal", "solve_two_link", "two_link_table", "velocity"]
 
 TABLE_TOL = 1e-10
@@ -176,6 +177,12 @@ def link_torques(theta, u, swimmer: Swimmer) -> np.ndarray:
 def _wrap(phi):
     """Angles modulo 2 pi into [-pi, pi]."""
     return phi - _TWO_PI * np.floor(phi / _TWO_PI + 0.5)
+
+
+class TableRangeError(IntegrationError, ValueError):
+    """A joint angle outside the two-link table's range: in the initial state (bad input, so a
+    ValueError) or reached during the run (the links fold onto each other; an
+    :class:`IntegrationError`, which ``simulate_batch(..., on_failure="nan")`` marks)."""
 
 
 def _range_error(phi: float, t: float | None, table: TwoLinkTable) -> str:
@@ -308,7 +315,7 @@ def _compiled_runner(m: Method, swimmer: Swimmer, field: FieldProgram, table: Tw
                                         mom, terms, tab_t, tab_b, float(m.rtol), atol,
                                         float(m.first_step), int(m.max_steps), out, bad)
         if bad[0] != 0.0:
-            raise IntegrationError(_range_error(float(bad[1]), float(bad[2]), table))
+            raise TableRangeError(_range_error(float(bad[1]), float(bad[2]), table))
         if st != I.STATUS_OK:
             raise IntegrationError(_status_message(st))
         return out, {"n_fev": int(nf), "n_accepted": int(na), "n_rejected": int(nr)}
@@ -347,7 +354,7 @@ def _scipy_runner(m: Scipy, swimmer: Swimmer, field: FieldProgram, table: TwoLin
         phi = th[1] - th[0]
         phi -= _TWO_PI * math.floor(phi / _TWO_PI + 0.5)
         if not abs(phi) <= table.phi_max * (1.0 + 1e-12):
-            raise IntegrationError(_range_error(float(phi), float(t), table))
+            raise TableRangeError(_range_error(float(phi), float(t), table))
         th_buf[0, 0] = th[0]
         th_buf[0, 1] = th[0] + phi
         tq_buf[0] = tq
@@ -481,7 +488,7 @@ def simulate_nonlocal(
                                "lookup_s": time.perf_counter() - tic}
         phi0 = float(_wrap(q[3] - q[2]))
         if abs(phi0) > table.phi_max:
-            raise ValueError("q0: " + _range_error(phi0, None, table))
+            raise TableRangeError("q0: " + _range_error(phi0, None, table))
     if isinstance(m, Scipy):
         run = _scipy_runner(m, swimmer, field, table, atol, events)
         info["hydro_path"] = ("two-link table, scipy" if table is not None
