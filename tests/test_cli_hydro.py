@@ -110,3 +110,47 @@ def test_hydro_cargo_equals_the_python_api(tmp_path):
                                       "--out", str(tmp_path / "b")])
         assert b.exit_code == 2 and "--radii-mm" in b.output
         assert not (tmp_path / "b").exists()
+
+
+def test_analysis_commands_take_the_model_and_equal_the_python_api(tmp_path):
+    from magswim.analysis import floquet
+
+    r = CliRunner().invoke(main, ["stability", "--hydro", "sbt", "--out", str(tmp_path / "s")])
+    assert r.exit_code == 0, r.output
+    got = json.loads((tmp_path / "s" / "stability.json").read_text())["floquet"]
+    want = floquet(_sbt(), classic(PAPER.b0, PAPER.omega))
+    np.testing.assert_allclose(got["displacement"], want.displacement, rtol=1e-12)
+    assert "paper" not in json.loads((tmp_path / "s" / "stability.json").read_text())
+    r = CliRunner().invoke(main, ["basins", "--hydro", "sbt", "--n", "4", "--periods", "10",
+                                  "--out", str(tmp_path / "b")])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(main, ["response", "--cargo-radius-mm", "0.3", "--n", "3",
+                                  "--out", str(tmp_path / "r")])
+    assert r.exit_code == 0, r.output
+    for args, words in ((["stability", "--hydro", "sbt", "--scan", "mn"], "--scan mn scans RFT"),
+                        (["basins", "--cargo-radius-mm", "-1"], "--cargo-radius-mm must be"),
+                        (["response", "--wall-gap-mm", "0"], "--wall-gap-mm must be")):
+        b = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "x")])
+        assert b.exit_code == 2 and words in b.output, b.output
+        assert not (tmp_path / "x").exists()
+
+
+def test_plan_takes_the_model_and_equals_the_python_api(tmp_path):
+    from magswim.planning import characterize, plan_rectangle
+
+    r = CliRunner().invoke(main, ["plan", "rectangle", "--side", "3mm", "--hydro", "sbt",
+                                  "--out", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    got = json.loads((tmp_path / "rectangle.json").read_text())["metrics"]
+    ch = characterize(_sbt(), PAPER.b0, PAPER.omega)
+    want = plan_rectangle(3e-3, character=ch).to_dict()["metrics"]
+    assert got["max_cross_track_m"] == pytest.approx(want["max_cross_track_m"], rel=1e-9)
+    plain = CliRunner().invoke(main, ["plan", "rectangle", "--side", "3mm", "--out",
+                                      str(tmp_path / "p")])
+    assert plain.exit_code == 0
+    other = json.loads((tmp_path / "p" / "rectangle.json").read_text())["metrics"]
+    assert other["max_cross_track_m"] != pytest.approx(got["max_cross_track_m"], rel=1e-3)
+    bad = CliRunner().invoke(main, ["plan", "turn", "--cargo-radius-mm", "0",
+                                    "--out", str(tmp_path / "x")])
+    assert bad.exit_code == 2 and "--cargo-radius-mm must be" in bad.output
+    assert not (tmp_path / "x").exists()

@@ -881,6 +881,15 @@ def _paper_swimmer_opts(f):
                      help="Field amplitude B0 [mT].")(f)
     f = click.option("--freq-hz", "freq_Hz", type=float, default=1.0, show_default=True,
                      help="Forcing frequency [Hz].")(f)
+    f = click.option("--hydro", "hydro", type=click.Choice(["rft", "sbt"]), default="rft",
+                     show_default=True,
+                     help="Hydrodynamics: rft (the paper's, drag ratio 1/2) or sbt (nonlocal "
+                          "slender body, links 0.25 mm in radius).")(f)
+    f = click.option("--wall-gap-mm", "wall_gap_mm", type=float, default=None,
+                     help="A plane wall this far below the centreline plane [mm].")(f)
+    f = click.option("--cargo-radius-mm", "cargo_radius_mm", type=float, default=None,
+                     help="Tow a spherical cargo of this radius [mm] at the tail, in "
+                          "(0, 100].")(f)
     return f
 
 
@@ -894,18 +903,29 @@ def _mn_warning(mn: float, b0_mT: float, freq_Hz: float, freq_flag: str = "--fre
                                f"the swimmer with Mn_1 = {mn:g} at 3 mT, 1 Hz")
 
 
-def _paper_setup(mn, ratio, b0_mT, freq_Hz):
+def _paper_setup(mn, ratio, b0_mT, freq_Hz, hydro="rft", wall_gap_mm=None,
+                 cargo_radius_mm=None):
+    """The paper's swimmer and field from the shared options; ``--hydro``, ``--wall-gap-mm``
+    and ``--cargo-radius-mm`` give it the model and cargo the ``[swimmer]`` config keys of the
+    same names would (:meth:`magswim.config.SwimmerConfig.with_hydrodynamics`)."""
+    from .config import SwimmerConfig
     from .fields import classic
-    from .presets import paper_swimmer
+    from .presets import PAPER, paper_swimmer
 
     _number("--mn", mn, gt=0)
     _number("--ratio", ratio, ge=0)
     _number("--b0-mt", b0_mT, **_B0_RANGE)
     _number("--freq-hz", freq_Hz, **_FREQ_RANGE)
+    if wall_gap_mm is not None:
+        _number("--wall-gap-mm", wall_gap_mm, gt=0, le=1e4)
+    if cargo_radius_mm is not None:
+        _number("--cargo-radius-mm", cargo_radius_mm, gt=0, le=100)
     _mn_warning(mn, b0_mT, freq_Hz)
     w = 2 * math.pi * freq_Hz
     sw = paper_swimmer(magnetoviscous=mn, magnetization_ratio=ratio, b0=b0_mT * 1e-3, omega=w)
-    return sw, classic(b0_mT * 1e-3, w)
+    sec = SwimmerConfig(hydrodynamics=hydro, wall_gap_mm=wall_gap_mm,
+                        cargo_radius_mm=cargo_radius_mm)
+    return sec.with_hydrodynamics(sw, PAPER.link_radius), classic(b0_mT * 1e-3, w)
 
 
 @main.command("stability", context_settings=CONTEXT)
@@ -914,7 +934,8 @@ def _paper_setup(mn, ratio, b0_mT, freq_Hz):
               show_default=True, help="Also scan the multipliers along a parameter.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False),
               default="magswim-out/stability", show_default=True)
-def stability_cmd(mn, ratio, b0_mT, freq_Hz, scan, out_dir) -> None:
+def stability_cmd(mn, ratio, b0_mT, freq_Hz, hydro, wall_gap_mm, cargo_radius_mm, scan,
+                  out_dir) -> None:
     """Periodic orbit (fixed point of the stroboscopic map), Floquet multipliers and the
     harmonics of each link; with the paper's defaults, the fit to the red loop and the
     comparison with the paper's multipliers (stability.json; with --scan PARAM also
@@ -924,12 +945,16 @@ def stability_cmd(mn, ratio, b0_mT, freq_Hz, scan, out_dir) -> None:
     from . import analysis
     from .plotting.analysis import plot_stability_scan
 
-    sw, u = _paper_setup(mn, ratio, b0_mT, freq_Hz)
+    sw, u = _paper_setup(mn, ratio, b0_mT, freq_Hz, hydro, wall_gap_mm, cargo_radius_mm)
+    if scan in ("mn", "ratio") and not sw.is_local:
+        raise ValueError(f"--scan {scan} scans RFT swimmers built from dimensionless groups; "
+                         f"with --hydro {hydro}, --wall-gap-mm or --cargo-radius-mm use --scan "
+                         "freq or none")
     outs = _Outputs(out_dir)
 
     def compute(progress):
         data = {"floquet": analysis.floquet(sw, u).to_dict()}
-        if (mn, ratio, b0_mT, freq_Hz) == (0.1, 2.0, 3.0, 1.0):
+        if (mn, ratio, b0_mT, freq_Hz) == (0.1, 2.0, 3.0, 1.0) and sw.is_local:
             data["paper"] = analysis.compare_with_paper()
         sc = None
         if scan == "mn":
@@ -1061,7 +1086,8 @@ def continue_cmd(parameter, field_kind, ratio, mn_ref, b0_mT, start, lo, hi, poi
               help="Forcing periods simulated from each start (2 to 100000).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False),
               default="magswim-out/basins", show_default=True)
-def basins_cmd(mn, ratio, b0_mT, freq_Hz, n, periods, out_dir) -> None:
+def basins_cmd(mn, ratio, b0_mT, freq_Hz, hydro, wall_gap_mm, cargo_radius_mm, n, periods,
+               out_dir) -> None:
     """Basins of attraction and the limit-cycle figure (basins.png, limit_cycles.png,
     basins.json)."""
     from . import analysis
@@ -1070,7 +1096,7 @@ def basins_cmd(mn, ratio, b0_mT, freq_Hz, n, periods, out_dir) -> None:
 
     _integer("--n", n, 2, 400)
     _integer("--periods", periods, 2, 100000)
-    sw, u = _paper_setup(mn, ratio, b0_mT, freq_Hz)
+    sw, u = _paper_setup(mn, ratio, b0_mT, freq_Hz, hydro, wall_gap_mm, cargo_radius_mm)
     outs = _Outputs(out_dir)
     res, portrait = _work(lambda p: (analysis.basins(sw, u, n=n, periods=periods),
                                      analysis.phase_portrait(sw, u)), "basins")
@@ -1155,7 +1181,8 @@ def design_sweep_cmd(n, c_max, max_ratio, periods, objective, hydro, store, sche
               help="Values, log-spaced (3 to 10000).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False),
               default="magswim-out/response", show_default=True)
-def response_cmd(mn, ratio, b0_mT, freq_Hz, kind, vmin, vmax, n, out_dir) -> None:
+def response_cmd(mn, ratio, b0_mT, freq_Hz, hydro, wall_gap_mm, cargo_radius_mm, kind, vmin,
+                 vmax, n, out_dir) -> None:
     """Per-cycle displacement and mean speed against frequency or amplitude; the best value and
     the step-out (response_KIND.png, response_KIND.json)."""
     import numpy as np
@@ -1163,7 +1190,7 @@ def response_cmd(mn, ratio, b0_mT, freq_Hz, kind, vmin, vmax, n, out_dir) -> Non
     from .design import amplitude_response, frequency_response
     from .plotting.analysis import plot_response
 
-    sw, _ = _paper_setup(mn, ratio, b0_mT, freq_Hz)
+    sw, _ = _paper_setup(mn, ratio, b0_mT, freq_Hz, hydro, wall_gap_mm, cargo_radius_mm)
     rng = _FREQ_RANGE if kind == "frequency" else _B0_RANGE
     lo = vmin if vmin is not None else (0.1 if kind == "frequency" else 0.5)
     hi = vmax if vmax is not None else (10.0 if kind == "frequency" else 30.0)
@@ -1269,6 +1296,14 @@ def _plan_options(f):
                      help="Also write an animation (.mp4 or .gif).")(f)
     f = click.option("--out", "out_dir", type=click.Path(file_okay=False),
                      default="magswim-out/plan", show_default=True)(f)
+    f = click.option("--hydro", "hydro", type=click.Choice(["rft", "sbt"]), default="rft",
+                     show_default=True,
+                     help="The swimmer's hydrodynamics: rft (the paper's) or sbt (nonlocal "
+                          "slender body); planned from its own characterisation.")(f)
+    f = click.option("--wall-gap-mm", "wall_gap_mm", type=float, default=None,
+                     help="A plane wall this far below the centreline plane [mm].")(f)
+    f = click.option("--cargo-radius-mm", "cargo_radius_mm", type=float, default=None,
+                     help="Tow a spherical cargo of this radius [mm] at the tail.")(f)
     return f
 
 
@@ -1278,13 +1313,28 @@ def plan_group() -> None:
     predicted trajectory and tracking-error metrics (paper's swimmer, 3 mT, 1 Hz)."""
 
 
-def _run_plan(make: Callable, out_dir, stem, export_rate, animate_path) -> None:
-    """Check the common options, plan (``make()``) and write the outputs."""
+def _run_plan(make: Callable, out_dir, stem, export_rate, animate_path, hydro="rft",
+              wall_gap_mm=None, cargo_radius_mm=None) -> None:
+    """Check the common options, plan (``make(character)``: None for the paper's swimmer, else
+    the characterisation of the paper's swimmer with the ``--hydro`` model, wall and cargo)
+    and write the outputs."""
     if export_rate is not None:
         _number("--export-rate", export_rate, ge=1, le=1e5, unit="Hz")
     anim = _animation_name("--animate", animate_path)
+    sw = None
+    if hydro != "rft" or wall_gap_mm is not None or cargo_radius_mm is not None:
+        from .presets import PAPER
+
+        sw, _ = _paper_setup(PAPER.magnetoviscous, PAPER.magnetization_ratio, PAPER.b0 * 1e3,
+                             PAPER.omega / (2 * math.pi), hydro, wall_gap_mm, cargo_radius_mm)
     outs = _Outputs(out_dir)
-    plan = _work(lambda p: make(), "planning")
+
+    def plan_it(p):
+        from .planning import default_character
+
+        return make(None if sw is None else default_character(sw))
+
+    plan = _work(plan_it, "planning")
     with outs:
         _plan_outputs(plan, outs, stem, export_rate, anim)
     m = plan.to_dict()["metrics"]
@@ -1298,12 +1348,13 @@ def _run_plan(make: Callable, out_dir, stem, export_rate, animate_path) -> None:
 @click.option("--side", type=LENGTH, default="5mm", show_default=True, help="Side length.")
 @click.option("--height", type=LENGTH, default=None, help="Other side (default: a square).")
 @_plan_options
-def plan_rectangle_cli(side, height, out_dir, animate_path, export_rate) -> None:
+def plan_rectangle_cli(side, height, out_dir, animate_path, export_rate, hydro, wall_gap_mm,
+                       cargo_radius_mm) -> None:
     """A rectangle by turning the field by pi/2 at planned switching times (eq. 14)."""
     from .planning import plan_rectangle_cmd
 
-    _run_plan(lambda: plan_rectangle_cmd(side, height), out_dir, "rectangle", export_rate,
-              animate_path)
+    _run_plan(lambda ch: plan_rectangle_cmd(side, height, character=ch), out_dir, "rectangle",
+              export_rate, animate_path, hydro, wall_gap_mm, cargo_radius_mm)
 
 
 @plan_group.command("arc", context_settings=CONTEXT)
@@ -1311,30 +1362,32 @@ def plan_rectangle_cli(side, height, out_dir, animate_path, export_rate) -> None
 @click.option("--sweep-deg", type=float, default=90.0, show_default=True,
               help="Swept angle [deg], 0 < |sweep| <= 360, > 0 counter-clockwise.")
 @_plan_options
-def plan_arc_cli(radius, sweep_deg, out_dir, animate_path, export_rate) -> None:
+def plan_arc_cli(radius, sweep_deg, out_dir, animate_path, export_rate, hydro, wall_gap_mm,
+                 cargo_radius_mm) -> None:
     """An arc of a circle by a slowly rotating field."""
     from .planning import plan_arc_cmd
 
     s = _number("--sweep-deg", sweep_deg, ge=-360, le=360, unit="deg")
     if s == 0:
         raise ValueError("--sweep-deg must be non-zero (0 < |sweep| <= 360 deg), got 0.0")
-    _run_plan(lambda: plan_arc_cmd(radius, math.radians(s)), out_dir, "arc", export_rate,
-              animate_path)
+    _run_plan(lambda ch: plan_arc_cmd(radius, math.radians(s), character=ch), out_dir, "arc",
+              export_rate, animate_path, hydro, wall_gap_mm, cargo_radius_mm)
 
 
 @plan_group.command("turn", context_settings=CONTEXT)
 @click.option("--angle-deg", type=float, default=180.0, show_default=True,
               help="Turn [deg], 0 < |angle| <= 720, > 0 counter-clockwise.")
 @_plan_options
-def plan_turn_cli(angle_deg, out_dir, animate_path, export_rate) -> None:
+def plan_turn_cli(angle_deg, out_dir, animate_path, export_rate, hydro, wall_gap_mm,
+                  cargo_radius_mm) -> None:
     """Turn in place: u_rot = R_(w_slow t) u_trans with w_slow = w/10."""
     from .planning import plan_turn_cmd
 
     a = _number("--angle-deg", angle_deg, ge=-720, le=720, unit="deg")
     if a == 0:
         raise ValueError("--angle-deg must be non-zero (0 < |angle| <= 720 deg), got 0.0")
-    _run_plan(lambda: plan_turn_cmd(math.radians(a)), out_dir, "turn", export_rate,
-              animate_path)
+    _run_plan(lambda ch: plan_turn_cmd(math.radians(a), character=ch), out_dir, "turn",
+              export_rate, animate_path, hydro, wall_gap_mm, cargo_radius_mm)
 
 
 @plan_group.command("path", context_settings=CONTEXT)
@@ -1342,7 +1395,8 @@ def plan_turn_cli(angle_deg, out_dir, animate_path, export_rate) -> None:
 @click.option("--corner-radius", type=LENGTH, default=None,
               help="Round the corners with arcs of this radius (default: sharp switches).")
 @_plan_options
-def plan_path_cli(waypoints, corner_radius, out_dir, animate_path, export_rate) -> None:
+def plan_path_cli(waypoints, corner_radius, out_dir, animate_path, export_rate, hydro,
+                  wall_gap_mm, cargo_radius_mm) -> None:
     """A path through waypoints from a CSV of x_mm, y_mm."""
     from .planning import load_waypoints_csv, plan_path_file
 
@@ -1350,8 +1404,9 @@ def plan_path_cli(waypoints, corner_radius, out_dir, animate_path, export_rate) 
         load_waypoints_csv(waypoints)
     except ValueError as exc:
         raise ValueError(f"WAYPOINTS: {exc}") from None
-    _run_plan(lambda: plan_path_file(waypoints, corner_radius=corner_radius or 0.0), out_dir,
-              "path", export_rate, animate_path)
+    _run_plan(lambda ch: plan_path_file(waypoints, corner_radius=corner_radius or 0.0,
+                                        character=ch), out_dir, "path", export_rate,
+              animate_path, hydro, wall_gap_mm, cargo_radius_mm)
 
 
 @main.command("track", context_settings=CONTEXT)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from magswim.analysis import basins, floquet
+from magswim.analysis import basins, floquet, phase_portrait
 from magswim.fields import classic
 from magswim.hydro import SlenderBody
 from magswim.plotting.analysis import plot_basins
@@ -31,3 +31,15 @@ def test_nonlocal_basins_mark_folding_starts_and_find_the_orbit():
     fig = plot_basins(b)
     texts = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert any(t.startswith("failed") for t in texts)
+
+
+def test_nonlocal_phase_portrait_keeps_the_starts_that_stay_in_range():
+    sw = paper_swimmer().replace(hydrodynamics=SlenderBody(PAPER.viscosity, PAPER.link_radius))
+    u = classic(PAPER.b0, PAPER.omega)
+    p = phase_portrait(sw, u, periods=4)
+    failed = np.all(np.isnan(p.theta), axis=(1, 2))
+    assert failed.any() and not failed.all()
+    assert np.all(np.isfinite(p.theta[~failed]))
+    # the orbit over one period closes on itself (the fixed point of the stroboscopic map)
+    np.testing.assert_allclose(p.orbit_theta[-1] - 2 * np.pi * p.orbit.winding,
+                               p.orbit_theta[0], atol=1e-8)

@@ -273,7 +273,8 @@ def phase_portrait(
     ----------
     theta0 : (K, N) array [rad], optional
         Starts (default: 12 points on a circle of radius 2.5 rad around the origin, as in the
-        paper's figure).
+        paper's figure). A start whose integration fails (a nonlocal swimmer folding beyond
+        its model's range) has NaN angles.
     periods : int
         Periods integrated.
     points_per_period : int
@@ -298,12 +299,17 @@ def phase_portrait(
     K = th.shape[0]
     q0 = np.zeros((K, N + 2))
     q0[:, 2:] = th
+    # a start that fails (a nonlocal swimmer folding beyond its model's range) is NaN
     traj = simulate_batch(_batch_of(swimmer, K), field, (t0, t0 + periods * T), q0,
                           method=Dop853(rtol=1e-9, atol=1e-11),
-                          points_per_period=points_per_period)
+                          points_per_period=points_per_period, on_failure="nan")
     orb = floquet(swimmer, field, t0=t0)
     ts = t0 + np.linspace(0.0, T, points_per_period + 1)
     q1 = np.zeros((1, N + 2))
     q1[0, 2:] = orb.theta
-    one = _run(pack(swimmer, field), q1, ts[None, :], 1e-10, 1e-12)[0]
+    if swimmer.is_local:
+        one = _run(pack(swimmer, field), q1, ts[None, :], 1e-10, 1e-12)[0]
+    else:  # the model's way
+        one = simulate_batch(swimmer, field, (ts[0], ts[-1]), q1[0], save_at=ts,
+                             method=Dop853(rtol=1e-10, atol=1e-12)).q[0]
     return Portrait(traj.t, traj.q[:, :, 2:], th, orb, ts, one[:, 2:])
