@@ -1129,6 +1129,9 @@ def design_group() -> None:
 @click.option("--hydro", type=click.Choice(["rft", "sbt"]), default="rft", show_default=True,
               help="Resistive force theory (drag ratio 1/2, the paper's) or nonlocal slender "
                    "body (links L/a = 20; each cell about 2 ms per period).")
+@click.option("--wall-gap", type=float, default=None,
+              help="With --hydro sbt: a plane wall this far below the swimming plane, in link "
+                   "lengths (> 0.05, the links' radius).")
 @click.option("--store", default=None,
               help="zarr store (a folder): resumable, each chunk written once; an interrupted "
                    "sweep resumes from it.")
@@ -1136,8 +1139,8 @@ def design_group() -> None:
               help="Run on Dask: 'local' (LocalCluster) or tcp://HOST:PORT.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False),
               default="magswim-out/design", show_default=True)
-def design_sweep_cmd(n, c_max, max_ratio, periods, objective, hydro, store, scheduler,
-                     out_dir) -> None:
+def design_sweep_cmd(n, c_max, max_ratio, periods, objective, hydro, wall_gap, store,
+                     scheduler, out_dir) -> None:
     """Brute-force (c1, c2) sweep of the steady per-cycle displacement and the Lighthill
     efficiency under (1, sin wt); the best cell by --objective, refined locally for speed
     (design_sweep.png, design_sweep.json)."""
@@ -1152,6 +1155,11 @@ def design_sweep_cmd(n, c_max, max_ratio, periods, objective, hydro, store, sche
     if not (mr == 0 or (math.isfinite(mr) and mr >= 1)):
         raise ValueError(f"--max-ratio must be 0 (no limit) or >= 1 and finite, got {_show(mr)}")
     _integer("--periods", periods, 2, 10000)
+    if wall_gap is not None:
+        if hydro != "sbt":
+            raise ValueError(f"--wall-gap needs --hydro sbt (with rft at the drag ratio 1/2 a "
+                             f"wall only rescales time here), got --hydro {hydro}")
+        _number("--wall-gap", wall_gap, gt=0.05, le=1e4)
     if store is not None:
         _check_writable(store, "--store")
     if scheduler is not None and not (scheduler in ("local", "processes", "serial")
@@ -1161,8 +1169,8 @@ def design_sweep_cmd(n, c_max, max_ratio, periods, objective, hydro, store, sche
     outs = _Outputs(out_dir)
     res = _work(lambda progress: sweep_magnetizations(
         grid, grid, max_ratio=mr or None, periods=periods, objective=objective, hydro=hydro,
-        store=store, scheduler=scheduler, progress=progress), "sweep", kind="count",
-        unit="cells")
+        wall_gap=wall_gap, store=store, scheduler=scheduler, progress=progress), "sweep",
+        kind="count", unit="cells")
     with outs:
         _savefig(plot_design_heatmap(res), outs.path("design_sweep.png"))
         _write_json(outs.path("design_sweep.json"), res.to_dict())

@@ -254,5 +254,33 @@ def test_cli_design_sweep_with_nonlocal_hydrodynamics(tmp_path):
     np.testing.assert_allclose(d["dx"], want.dx, rtol=1e-12)
     bad = CliRunner().invoke(main, ["design", "sweep", "--hydro", "bem"])
     assert bad.exit_code == 2 and "--hydro" in bad.output
+    for args, words in ((["--wall-gap", "0.1"], "--wall-gap needs --hydro sbt"),
+                        (["--hydro", "sbt", "--wall-gap", "0.01"], "--wall-gap must be")):
+        bad = CliRunner().invoke(main, ["design", "sweep", *args, "--out", str(tmp_path / "x")])
+        assert bad.exit_code == 2 and words in bad.output, bad.output
+        assert not (tmp_path / "x").exists()
     with pytest.raises(ValueError, match="hydro must be one of"):
         sweep_magnetizations(g, g, hydro="bem")
+
+
+def test_nonlocal_sweep_above_a_wall():
+    """Equal links cannot swim above a wall either (the exchange symmetry survives a wall
+    parallel to the plane); a far wall (gap 40 L, the image flow decaying like gap^-3) changes
+    nothing within 1e-3; at the paper's magnetisation a wall two link radii below (0.1 L) takes
+    about 38 % off, as the SI comparison of the report finds for the same swimmer through
+    another path (analysis.hydro_compare, simulate in SI units); a stronger swimmer gains."""
+    from magswim.design import paper_choice
+
+    assert np.abs(steady_displacement(0.1, 0.1, hydro="sbt", wall_gap=0.1)).max() < 1e-9
+    pc = paper_choice()
+    ratio = (steady_displacement(*pc, hydro="sbt", wall_gap=0.1)[0]
+             / steady_displacement(*pc, hydro="sbt")[0])
+    assert 0.55 < ratio < 0.7
+    free = steady_displacement(0.25, 0.5, hydro="sbt")[0]
+    far = steady_displacement(0.25, 0.5, hydro="sbt", wall_gap=40.0)[0]
+    assert far == pytest.approx(free, rel=1e-3)
+    assert abs(steady_displacement(0.25, 0.5, hydro="sbt", wall_gap=0.1)[0]) > abs(free)
+    with pytest.raises(ValueError, match="wall_gap is for hydro='sbt'"):
+        sweep_magnetizations([0.1, 0.2], [0.1, 0.2], wall_gap=0.1)
+    with pytest.raises(ValueError, match="wall_gap must be > 0.05"):
+        steady_displacement(0.1, 0.2, hydro="sbt", wall_gap=0.01)

@@ -110,12 +110,15 @@ def _swimmers(c1, c2, drag_ratio: float) -> Swimmer:
     return Swimmer.from_groups(magnetoviscous_t=c, drag_ratio=drag_ratio)
 
 
-def _sbt_swimmers(c1, c2) -> list[Swimmer]:
+def _sbt_swimmers(c1, c2, wall_gap: float | None = None) -> list[Swimmer]:
     """One nonlocal swimmer per cell (they share one two-link table: same links and model),
-    in the units of :func:`_swimmers` (``L_1 = 1``, ``mu = 1``, ``B0 = omega = 1``)."""
-    from ..hydro import SlenderBody, slender_body_coefficients
+    in the units of :func:`_swimmers` (``L_1 = 1``, ``mu = 1``, ``B0 = omega = 1``), above a
+    wall ``wall_gap`` [L_1] below the swimming plane if given (``c_i`` still in units of the
+    free-space slender-body drag)."""
+    from ..hydro import SlenderBody, Wall, slender_body_coefficients
 
-    model = SlenderBody(1.0, 1.0 / SBT_ASPECT_RATIO)
+    model = SlenderBody(1.0, 1.0 / SBT_ASPECT_RATIO,
+                        wall=None if wall_gap is None else Wall(wall_gap))
     xi_n = float(slender_body_coefficients(1.0, SBT_ASPECT_RATIO)[1])
     return [Swimmer.from_groups(magnetoviscous_t=[a, b], xi_n=xi_n).replace(hydrodynamics=model)
             for a, b in zip(np.asarray(c1, float).reshape(-1), np.asarray(c2, float).reshape(-1),
@@ -152,12 +155,14 @@ def feasible(c1, c2, max_ratio: float | None) -> np.ndarray:
 
 
 def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
-                        rtol: float = 1e-6, atol: float = 1e-9, hydro: str = "rft") -> dict:
+                        rtol: float = 1e-6, atol: float = 1e-9, hydro: str = "rft",
+                        wall_gap: float | None = None) -> dict:
     """Transient per-cycle displacement for arrays ``c1, c2`` of any (equal) shape.
 
     One ``simulate_batch`` call from ``q(0) = 0`` (``hydro="rft"``), or one ``simulate`` per
     cell through the shared two-link table (``hydro="sbt"``, :data:`HYDRO_MODELS`;
-    ``drag_ratio`` is then unused); also the sweep cell function of
+    ``drag_ratio`` is then unused, and ``wall_gap`` [L_1] puts a wall below the plane); also
+    the sweep cell function of
     :func:`sweep_magnetizations` (module-level, so picklable for :func:`magswim.sweeps.map`).
 
     Returns
@@ -173,9 +178,9 @@ def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
     shape = np.broadcast_shapes(c1.shape, c2.shape)
     c1, c2 = np.broadcast_to(c1, shape), np.broadcast_to(c2, shape)
     n = int(np.prod(shape))
-    require_choice("hydro", hydro, HYDRO_MODELS)
+    _check_hydro(hydro, wall_gap)
     if hydro == "sbt":
-        return _sbt_cells(c1, c2, shape, periods, rtol, atol)
+        return _sbt_cells(c1, c2, shape, periods, rtol, atol, wall_gap)
     # batches of >= 2 with a writable (B, 4) start keep simulate_batch on one compiled
     # specialisation (numba specialises on read-only arrays, which a batch of 1 produces)
     pad = 1 if n == 1 else 0
@@ -214,7 +219,17 @@ def _cell_grids(periods: int):
     return bounds, grid, np.union1d(bounds, grid)
 
 
-def _sbt_cells(c1, c2, shape, periods: int, rtol: float, atol: float) -> dict:
+def _check_hydro(hydro: str, wall_gap) -> None:
+    require_choice("hydro", hydro, HYDRO_MODELS)
+    if wall_gap is not None:
+        if hydro != "sbt":
+            raise ValueError(f"wall_gap is for hydro='sbt' (with RFT at a fixed drag ratio a "
+                             f"wall only rescales time in these units), got hydro={hydro!r}")
+        require_range("wall_gap", wall_gap, gt=1.0 / SBT_ASPECT_RATIO, finite=True)
+
+
+def _sbt_cells(c1, c2, shape, periods: int, rtol: float, atol: float,
+               wall_gap: float | None = None) -> dict:
     """:func:`magnetization_cells` of nonlocal swimmers: each cell simulated on its own (the
     same value whatever the chunking)."""
     from ..simulate import simulate
@@ -223,7 +238,7 @@ def _sbt_cells(c1, c2, shape, periods: int, rtol: float, atol: float) -> dict:
     u = classic(1.0, 1.0)
     m = Dop853(rtol=rtol, atol=atol)
     out = {k: np.empty(c1.size) for k in _CELL_OUTPUTS}
-    for k, sw in enumerate(_sbt_swimmers(c1, c2)):
+    for k, sw in enumerate(_sbt_swimmers(c1, c2, wall_gap)):
         tr = simulate(sw, u, (0.0, periods * TWO_PI), np.zeros(4), method=m, save_at=save)
         q = tr.q[np.searchsorted(tr.t, bounds)]
         last = q[-1] - q[-2]
@@ -260,19 +275,21 @@ def _lighthill(q, u, sw: Swimmer, disp, T: float) -> np.ndarray:
 
 
 def steady_displacement(c1, c2, *, drag_ratio: float = 0.5, transient_periods: int = 60,
-                        tol: float = 1e-10, hydro: str = "rft") -> np.ndarray:
+                        tol: float = 1e-10, hydro: str = "rft",
+                        wall_gap: float | None = None) -> np.ndarray:
     """Exact steady per-cycle displacement ``(..., 2)`` [L_1] on the periodic orbit (Newton on
     the stroboscopic map), for arrays ``c1, c2``; NaN where no orbit converged. ``hydro``: as
     :func:`magnetization_cells`."""
     c1 = np.asarray(c1, float)
     c2 = np.asarray(c2, float)
     shape = np.broadcast_shapes(c1.shape, c2.shape)
-    require_choice("hydro", hydro, HYDRO_MODELS)
+    _check_hydro(hydro, wall_gap)
     kw = {"transient_periods": transient_periods, "tol": tol, "harmonics": False,
           "rtol": 1e-10, "atol": 1e-12}
     if hydro == "sbt":
         rs = [floquet_batch(sw, classic(1.0, 1.0), **kw)
-              for sw in _sbt_swimmers(np.broadcast_to(c1, shape), np.broadcast_to(c2, shape))]
+              for sw in _sbt_swimmers(np.broadcast_to(c1, shape), np.broadcast_to(c2, shape),
+                                      wall_gap)]
         d = np.stack([np.where(r.converged[0], r.displacement[0], np.nan) for r in rs])
         return d.reshape(*shape, 2)
     sw = _swimmers(np.broadcast_to(c1, shape), np.broadcast_to(c2, shape), drag_ratio)
@@ -400,6 +417,7 @@ def refine_optimum(
     bounds=((1e-3, 10.0), (1e-3, 10.0)),
     drag_ratio: float = 0.5,
     hydro: str = "rft",
+    wall_gap: float | None = None,
 ) -> Optimum:
     """Maximise the exact steady ``|dx|`` from a start ``(c1, c2)`` (``scipy.optimize``, SLSQP,
     with the linear ratio constraints ``c2 <= r c1`` and ``c1 <= r c2``).
@@ -419,7 +437,7 @@ def refine_optimum(
     def f(z):
         count[0] += 1
         d = steady_displacement(math.exp(z[0]), math.exp(z[1]), drag_ratio=drag_ratio,
-                                hydro=hydro)
+                                hydro=hydro, wall_gap=wall_gap)
         v = abs(float(d[0]))
         return -v if math.isfinite(v) else 0.0
 
@@ -432,7 +450,8 @@ def refine_optimum(
     sol = minimize(f, z0, method="SLSQP", bounds=np.log(b), constraints=cons,
                    options={"ftol": 1e-10, "eps": 1e-5, "maxiter": 100})
     x1, x2 = (float(v) for v in np.exp(sol.x))
-    d = float(steady_displacement(x1, x2, drag_ratio=drag_ratio, hydro=hydro)[0])
+    d = float(steady_displacement(x1, x2, drag_ratio=drag_ratio, hydro=hydro,
+                                  wall_gap=wall_gap)[0])
     ratio = x2 / x1
     active = r is not None and (abs(math.log(ratio)) >= math.log(r) - 1e-6)
     return Optimum(x1, x2, d, ratio, bool(active), bool(sol.success), str(sol.message),
@@ -449,6 +468,7 @@ def sweep_magnetizations(
     refine: bool = True,
     objective: str = "speed",
     hydro: str = "rft",
+    wall_gap: float | None = None,
     rtol: float = 1e-6,
     atol: float = 1e-9,
     store=None,
@@ -480,6 +500,9 @@ def sweep_magnetizations(
         hydrodynamics (:data:`HYDRO_MODELS`: links of aspect ratio :data:`SBT_ASPECT_RATIO`,
         each cell simulated on its own through the shared two-link table; about 2 ms per
         period).
+    wall_gap : float, optional
+        A wall this far below the swimming plane [L_1] (``hydro="sbt"`` only; > the links'
+        radius ``1 / SBT_ASPECT_RATIO``).
     rtol, atol : float
         Integrator tolerances of the sweep.
     store, scheduler, chunks, max_workers, progress
@@ -495,7 +518,7 @@ def sweep_magnetizations(
     c2 = np.linspace(0.02, 1.0, 50) if c2 is None else _check_axis("c2", c2)
     r = _check_ratio(max_ratio)
     require_choice("objective", objective, ("speed", "efficiency"))
-    require_choice("hydro", hydro, HYDRO_MODELS)
+    _check_hydro(hydro, wall_gap)
     require_int("periods", periods, ge=2)
     require_range("drag_ratio", drag_ratio, gt=0.0)
     require_range("rtol", rtol, gt=0.0, lt=1.0)
@@ -506,7 +529,8 @@ def sweep_magnetizations(
                          f" (c1 in [{c1.min():g}, {c1.max():g}], c2 in [{c2.min():g}, "
                          f"{c2.max():g}])")
     static = {"drag_ratio": float(drag_ratio), "periods": int(periods), "rtol": float(rtol),
-              "atol": float(atol), "hydro": hydro}
+              "atol": float(atol), "hydro": hydro,
+              "wall_gap": None if wall_gap is None else float(wall_gap)}
     if store is not None or scheduler is not None:
         from .. import sweeps
 
@@ -542,13 +566,16 @@ def sweep_magnetizations(
         lo = max(1e-3, 0.5 * min(c1[c1 > 0].min(), c2[c2 > 0].min()))
         hi = 2.0 * max(c1.max(), c2.max())
         opt = refine_optimum(bc1, bc2, max_ratio=r, bounds=((lo, hi), (lo, hi)),
-                             drag_ratio=drag_ratio, hydro=hydro)
+                             drag_ratio=drag_ratio, hydro=hydro, wall_gap=wall_gap)
     pc1, pc2 = paper_choice()
-    pd = float(steady_displacement(pc1, pc2, drag_ratio=drag_ratio, hydro=hydro)[0])
+    pd = float(steady_displacement(pc1, pc2, drag_ratio=drag_ratio, hydro=hydro,
+                                   wall_gap=wall_gap)[0])
     return MagnetizationSweep(
         c1=c1, c2=c2, dx=out["dx"], dy=out["dy"], residual=out["residual"],
         first_dx=out["first_dx"], feasible=feas, max_ratio=r, best_grid=best, optimum=opt,
         paper={"c1": pc1, "c2": pc2, "dx": pd}, periods=int(periods),
-        drag_ratio=float(drag_ratio), info={"rtol": rtol, "atol": atol},
+        drag_ratio=float(drag_ratio),
+        info={"rtol": rtol, "atol": atol, "wall_gap_L": None if wall_gap is None
+              else float(wall_gap)},
         efficiency=out["efficiency"], objective=objective, hydro=hydro,
     )
