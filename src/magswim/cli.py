@@ -881,6 +881,12 @@ def _paper_swimmer_opts(f):
                      help="Field amplitude B0 [mT].")(f)
     f = click.option("--freq-hz", "freq_Hz", type=float, default=1.0, show_default=True,
                      help="Forcing frequency [Hz].")(f)
+    return _model_opts(f)
+
+
+def _model_opts(f):
+    """``--hydro``, ``--wall-gap-mm`` and ``--cargo-radius-mm`` for a command that works on
+    the paper's swimmer (:func:`_paper_setup` applies them)."""
     f = click.option("--hydro", "hydro", type=click.Choice(["rft", "sbt"]), default="rft",
                      show_default=True,
                      help="Hydrodynamics: rft (the paper's, drag ratio 1/2) or sbt (nonlocal "
@@ -1304,15 +1310,7 @@ def _plan_options(f):
                      help="Also write an animation (.mp4 or .gif).")(f)
     f = click.option("--out", "out_dir", type=click.Path(file_okay=False),
                      default="magswim-out/plan", show_default=True)(f)
-    f = click.option("--hydro", "hydro", type=click.Choice(["rft", "sbt"]), default="rft",
-                     show_default=True,
-                     help="The swimmer's hydrodynamics: rft (the paper's) or sbt (nonlocal "
-                          "slender body); planned from its own characterisation.")(f)
-    f = click.option("--wall-gap-mm", "wall_gap_mm", type=float, default=None,
-                     help="A plane wall this far below the centreline plane [mm].")(f)
-    f = click.option("--cargo-radius-mm", "cargo_radius_mm", type=float, default=None,
-                     help="Tow a spherical cargo of this radius [mm] at the tail.")(f)
-    return f
+    return _model_opts(f)  # planned from that swimmer's own characterisation
 
 
 @main.group("plan", context_settings=CONTEXT)

@@ -34,7 +34,8 @@ __all__ = [
 _PARALLEL_MIN = 4096
 
 
-def _prepare(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+def _angles(theta, swimmer: Swimmer) -> np.ndarray:
+    """``theta (..., N)`` validated against the swimmer."""
     if not isinstance(swimmer, Swimmer):
         raise ValueError(f"swimmer must be a Swimmer, got {type(swimmer).__name__}")
     th = as_float_array("theta", theta, ndim_min=1)
@@ -44,6 +45,12 @@ def _prepare(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray, tuple[int
         raise ValueError(
             f"theta must have N = {n} angles along its last axis, got shape {th.shape}"
         )
+    return th
+
+
+def _prepare(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+    th = _angles(theta, swimmer)
+    n = swimmer.n_links
     par = swimmer.packed()
     try:
         batch = np.broadcast_shapes(th.shape[:-1], par.shape[:-2])
@@ -96,13 +103,8 @@ def mobility(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray]:
 
 def _mobility_model(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray]:
     """:func:`mobility` from the swimmer's own resistance (model and cargo)."""
-    th = as_float_array("theta", theta, ndim_min=1)
-    require_finite("theta", th)
+    th = _angles(theta, swimmer)
     n = swimmer.n_links
-    if th.shape[-1] != n:
-        raise ValueError(
-            f"theta must have N = {n} angles along its last axis, got shape {th.shape}"
-        )
     R = swimmer.resistance(th)
     mt, mn = swimmer.field_moments
     c, s = np.cos(th), np.sin(th)
