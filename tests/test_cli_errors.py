@@ -285,9 +285,12 @@ INTERRUPTED = [
     ["design", "sweep", "--n", "200"],  # one compiled batch of 40,000 cells (about a minute)
     ["simulate", "--periods", "20000", "--method", "dopri5"],  # compiled, single trajectory
     ["simulate", "--periods", "5000", "--method", "scipy:DOP853"],  # scipy's DOP853
-    ["continue", "--points", "2000"],
+    ["continue", "--points", "2000"],  # short: its 27-point branch takes about 1 s compiled
     ["reproduce"],
 ]
+#: seconds between the bar's appearance and the signal: "well inside the computation" (the
+#: continuation's whole branch can take less than a second once its kernels are compiled)
+SIGNAL_DELAY = {"continue": 0.1}
 
 
 def _signal_once_the_bar_is_drawn(tmp_path, args, sig):
@@ -303,7 +306,7 @@ def _signal_once_the_bar_is_drawn(tmp_path, args, sig):
             if b"\x1b[" in buf and (b"%" in buf or b"/" in buf):  # the progress bar is drawn
                 break
         assert proc.poll() is None, f"finished before it could be interrupted: {bytes(buf)!r}"
-        end = time.monotonic() + 1.0  # well inside the computation
+        end = time.monotonic() + SIGNAL_DELAY.get(args[0], 1.0)  # inside the computation
         while time.monotonic() < end:
             _read(master, buf, 0.05)
         t0 = time.monotonic()
