@@ -1134,7 +1134,7 @@ def design_group() -> None:
               help="Maximise the per-cycle displacement, or the Lighthill efficiency.")
 @click.option("--hydro", type=click.Choice(["rft", "sbt"]), default="rft", show_default=True,
               help="Resistive force theory (drag ratio 1/2, the paper's) or nonlocal slender "
-                   "body (links L/a = 20; each cell about 2 ms per period).")
+                   "body (links L/a = 20; about 4 ms a cell of 12 periods).")
 @click.option("--wall-gap", type=float, default=None,
               help="With --hydro sbt: a plane wall this far below the swimming plane, in link "
                    "lengths (> 0.05, the links' radius).")

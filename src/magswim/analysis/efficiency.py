@@ -111,8 +111,14 @@ def translational_resistance(theta, swimmer: Swimmer) -> np.ndarray:
     """``R_pp (..., 2, 2)`` [N s/m]: force to drag the chain rigidly, in its shape ``theta``,
     per unit velocity: by resistive force theory (``sum_i L_i (xi_t t t^T + xi_n n n^T)``), or
     for a swimmer that goes the model's way (a nonlocal model, a cargo) the translational block
-    of :meth:`magswim.model.Swimmer.resistance` (the cargo included)."""
+    of its resistance (the cargo included): the two-link table that ``simulate`` integrates
+    (:func:`magswim.simulate.hydro.two_link_table`) for N = 2, else
+    :meth:`magswim.model.Swimmer.resistance`."""
     if not swimmer.is_local:
+        if swimmer.n_links == 2:
+            from ..simulate.hydro import two_link_table
+
+            return two_link_table(swimmer).resistance(theta)[..., :2, :2]
         return swimmer.resistance(theta)[..., :2, :2]
     th = np.asarray(theta, float)
     L = swimmer.lengths

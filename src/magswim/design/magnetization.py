@@ -263,11 +263,13 @@ def _lighthill(q, u, sw: Swimmer, disp, T: float) -> np.ndarray:
     cells' swimmers ``(B,)`` and displacements ``disp (B, 2)``."""
     from ..analysis.efficiency import generalized_forces, translational_resistance
     from ..model.kinematics import rhs
+    from ..simulate.hydro import velocity
 
     th = np.swapaxes(q[..., 2:], 0, 1)  # (M, B, 2): grid first, so the swimmers broadcast
     uu = np.broadcast_to(u[:, None, :], (*th.shape[:2], 2))
+    q_dot = rhs if sw.is_local else velocity  # a nonlocal cell: its table, as simulated
     power = np.einsum("mbi,mbi->mb", generalized_forces(th, uu, sw),
-                      rhs(th, uu, sw)[..., 2:]).mean(0)
+                      q_dot(th, uu, sw)[..., 2:]).mean(0)
     U = disp / T
     tow = np.einsum("bi,bij,bj->b", U, translational_resistance(th, sw).mean(0), U)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -498,8 +500,8 @@ def sweep_magnetizations(
     hydro : {"rft", "sbt"}
         Resistive force theory at ``drag_ratio`` (the paper's), or nonlocal slender-body
         hydrodynamics (:data:`HYDRO_MODELS`: links of aspect ratio :data:`SBT_ASPECT_RATIO`,
-        each cell simulated on its own through the shared two-link table; about 2 ms per
-        period).
+        each cell simulated on its own through the shared two-link table; about 4 ms for
+        12 periods).
     wall_gap : float, optional
         A wall this far below the swimming plane [L_1] (``hydro="sbt"`` only; > the links'
         radius ``1 / SBT_ASPECT_RATIO``).

@@ -184,14 +184,11 @@ def _J_and_curl_nonlocal(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarra
         raise ValueError(f"theta must have 2 angles along its last axis, got shape {th.shape}")
     flat = th.reshape(-1, 2)
     table = two_link_table(swimmer)
-    phi = flat[:, 1] - flat[:, 0]
-    phi = phi - 2 * math.pi * np.floor(phi / (2 * math.pi) + 0.5)
-    ok = np.abs(phi) <= table.phi_max
+    phi, ok = table.joint_angle(flat)
     Jm = np.full((flat.shape[0], 2, 2), np.nan)
     curl = np.full((flat.shape[0], 2), np.nan)
     if np.any(ok):
-        t2 = np.stack([flat[ok, 0], flat[ok, 0] + phi[ok]], -1)
-        R, dR1, dR2 = table.resistance_derivatives(t2)
+        R, dR1, dR2 = table.resistance_derivatives(flat[ok])
         Rpp = R[:, :2, :2]
         Jo = -np.linalg.solve(Rpp, R[:, :2, 2:])
         dJ1 = -np.linalg.solve(Rpp, dR1[:, :2, 2:] + dR1[:, :2, :2] @ Jo)

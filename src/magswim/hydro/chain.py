@@ -393,11 +393,10 @@ def _slender_cargo_resistance(th, L, model, setup, cargo, cargo_setup) -> np.nda
     end = joints[-1] if cargo.end == "tail" else joints[0]
     pts = X + np.array([end[0], end[1], z0])
     ns = X.shape[0]
-    dim = Bp.shape[0] // (n * model.points_per_link)
+    wall = model.wall is not None
     Mps = np.empty((Bp.shape[0], 3 * ns))
     hl, e2 = setup[0], setup[1]
-    panel_point_matrix(A, T, hl, e2, rule, rn, rq, rw, pts, e2s, model.wall is not None, dim,
-                       Mps)
+    panel_point_matrix(A, T, hl, e2, rule, rn, rq, rw, pts, e2s, wall, 3 if wall else 2, Mps)
     Mps *= 1.0 / (8.0 * math.pi * model.viscosity)
     # the points move with their link: v = v(link end) + theta_dot_j z x X
     m = n + 2

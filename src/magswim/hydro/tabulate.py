@@ -201,6 +201,15 @@ class TwoLinkTable:
                              f"range), got {float(bad)!r}")
         return ph
 
+    def joint_angle(self, theta: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """``(phi, inside)`` for absolute angles ``theta (..., 2)`` [rad]: the joint angle
+        ``theta_2 - theta_1`` modulo ``2 pi`` in ``[-pi, pi)`` and whether it lies in the
+        tabulated range ``|phi| <= phi_max`` (up to rounding), each of shape ``(...)``."""
+        th = np.asarray(theta, dtype=float)
+        d = th[..., 1] - th[..., 0]
+        phi = d - 2.0 * math.pi * np.floor(d / (2.0 * math.pi) + 0.5)
+        return phi, np.abs(phi) <= self.phi_max * (1.0 + 1e-12)
+
     def resistance_body(self, phi: npt.ArrayLike) -> np.ndarray:
         """``R_body`` at joint angles ``phi (...)`` [rad]; returns ``(..., 4, 4)`` (SI, as
         :func:`magswim.hydro.chain_resistance`)."""
@@ -217,16 +226,18 @@ class TwoLinkTable:
         return R.reshape(*ph.shape, 4, 4)
 
     def resistance(self, theta: npt.ArrayLike) -> np.ndarray:
-        """World-frame ``R`` at absolute angles ``theta (..., 2)`` [rad]; ``(..., 4, 4)``."""
+        """World-frame ``R`` at absolute angles ``theta (..., 2)`` [rad] (the joint angle taken
+        modulo ``2 pi``, :meth:`joint_angle`); ``(..., 4, 4)``."""
         th = as_float_array("theta", theta, ndim_min=1)
         if th.shape[-1] != 2:
             raise ValueError(f"theta must have 2 angles along its last axis, got {th.shape}")
-        return to_world(self.resistance_body(th[..., 1] - th[..., 0]), th[..., 0])
+        return to_world(self.resistance_body(self.joint_angle(th)[0]), th[..., 0])
 
     def resistance_derivatives(self, theta: npt.ArrayLike
                                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World-frame ``R`` and its exact derivatives ``dR/dtheta_1``, ``dR/dtheta_2`` at
-        absolute angles ``theta (..., 2)`` [rad], each ``(..., 4, 4)`` (SI; per radian).
+        absolute angles ``theta (..., 2)`` [rad] (the joint angle modulo ``2 pi``), each
+        ``(..., 4, 4)`` (SI; per radian).
 
         ``R(theta) = T(theta_1) R_body(phi) T(theta_1)^T`` with ``phi = theta_2 - theta_1``:
         ``dR/dtheta_2 = T R_body' T^T`` and ``dR/dtheta_1 = T' R_body T^T + T R_body T'^T -
@@ -237,7 +248,7 @@ class TwoLinkTable:
         th = as_float_array("theta", theta, ndim_min=1)
         if th.shape[-1] != 2:
             raise ValueError(f"theta must have 2 angles along its last axis, got {th.shape}")
-        ph = self._phi(th[..., 1] - th[..., 0])
+        ph = self._phi(self.joint_angle(th)[0])
         x = ph.reshape(-1) / self.phi_max
         d = np.array([1.0 / float(self.lengths[0])] * 2 + [1.0, 1.0])
 

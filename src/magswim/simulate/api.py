@@ -379,18 +379,16 @@ def _batch_model_way(swimmer: Swimmer, flist: list, t_span, q0, B: int, method, 
         try:
             tr = simulate_nonlocal(swimmer, f, t_span, q[i], method=method, save_at=t_out)
         except IntegrationError as exc:
-            if on_failure == "raise":
-                raise IntegrationError(f"sample {i} of {B} failed: {exc}") from None
+            if on_failure == "raise":  # the same kind (a start beyond the table: ValueError)
+                raise type(exc)(f"sample {i} of {B} failed: {exc}") from None
             out[i] = np.nan
             stats[i] = (STATUS_MODEL_FAILED, -1, -1, -1)
             failures[i] = str(exc)
-            if progress is not None:
-                progress(i + 1, B)
-            continue
-        out[i] = tr.q
-        info = tr.info
-        stats[i] = (0, info.get("n_fev", -1), info.get("n_accepted", -1),
-                    info.get("n_rejected", -1))
+        else:
+            out[i] = tr.q
+            info = tr.info
+            stats[i] = (0, info.get("n_fev", -1), info.get("n_accepted", -1),
+                        info.get("n_rejected", -1))
         if progress is not None:
             progress(i + 1, B)
     info = {k: v for k, v in info.items()

@@ -174,11 +174,6 @@ def link_torques(theta, u, swimmer: Swimmer) -> np.ndarray:
     return swimmer.torques(theta, u)
 
 
-def _wrap(phi):
-    """Angles modulo 2 pi into [-pi, pi]."""
-    return phi - _TWO_PI * np.floor(phi / _TWO_PI + 0.5)
-
-
 class TableRangeError(IntegrationError, ValueError):
     """A joint angle outside the two-link table's range: in the initial state (bad input, so a
     ValueError) or reached during the run (the links fold onto each other; an
@@ -222,8 +217,8 @@ def velocity(theta, u, swimmer: Swimmer) -> np.ndarray:
         with threadpool_limits(limits=1, user_api="blas"):
             return chain_velocity(th, swimmer.lengths, tq, swimmer.hydro_model, swimmer.cargo)
     table = two_link_table(swimmer)
-    phi = _wrap(th[..., 1] - th[..., 0])
-    bad = np.abs(phi) > table.phi_max * (1.0 + 1e-12)
+    phi, inside = table.joint_angle(th)
+    bad = ~inside
     if np.any(bad):
         raise ValueError(_range_error(float(phi[bad].reshape(-1)[0]), None, table))
     th2 = np.stack([th[..., 0], th[..., 0] + phi], axis=-1)
@@ -486,9 +481,9 @@ def simulate_nonlocal(
                                "phi_max": float(table.phi_max), "tol": float(table.tol),
                                "n_evaluations": int(table.n_evaluations),
                                "lookup_s": time.perf_counter() - tic}
-        phi0 = float(_wrap(q[3] - q[2]))
-        if abs(phi0) > table.phi_max:
-            raise TableRangeError("q0: " + _range_error(phi0, None, table))
+        phi0, inside = table.joint_angle(q[2:4])
+        if not inside:
+            raise TableRangeError("q0: " + _range_error(float(phi0), None, table))
     if isinstance(m, Scipy):
         run = _scipy_runner(m, swimmer, field, table, atol, events)
         info["hydro_path"] = ("two-link table, scipy" if table is not None
