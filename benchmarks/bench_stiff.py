@@ -5,16 +5,19 @@ equal measured accuracy, and how its cost grows with the number of links.
    relaxing at up to ~1e7 /s) over one field period from rest. A tight reference (scipy's
    Radau at rtol 1e-13) is checked against ``Radau5`` at rtol 1e-12. For each of scipy's
    Radau, BDF, LSODA (:class:`magswim.simulate.Scipy`: the compiled right-hand side and a
-   compiled finite-difference Jacobian) and ``Radau5``, the loosest rtol of a half-decade grid
-   (``atol = 1e-3 rtol``) is found at which the final state's error, and that one grid point
-   tighter, is at most ``TARGET``: angles relative to their largest value, positions relative to
-   the filament's length. Each method is timed there (median of repeats, after a warm-up run
-   that compiles). Target: ``Radau5`` at least 10 times faster than the fastest scipy method.
+   compiled finite-difference Jacobian), ``Radau5`` (the chain's O(N) Newton solves, the
+   default) and ``Radau5-dense`` (``linear="dense"``: complex-step Jacobian and LU, the
+   baseline of the structured solve), the loosest rtol of a half-decade grid (``atol = 1e-3
+   rtol``) is found at which the final state's error, and that one grid point tighter, is at
+   most ``TARGET``: angles relative to their largest value, positions relative to the
+   filament's length. Each method is timed there (median of repeats, after a warm-up run that
+   compiles). Target: ``Radau5`` at least 10 times faster than the fastest scipy method.
 2. A scaling table, N = 2 ... 200 links, at the tolerances found for N = 40: ``Radau5``'s time
-   per period and per step (and its Jacobians and factorisations), the fastest scipy method's
-   time (where one run takes less than ~20 s), and the cost of ``Radau5``'s parts: a
-   complex-step Jacobian (N complex sweeps, O(N^2)), a pair of factorisations (O(N^3)), a
-   Newton iteration (3 sweeps and two solves, O(N^2)).
+   per period and per step (and its Jacobians and factorisations), ``Radau5-dense``'s time,
+   the fastest scipy method's time (where one run takes less than ~20 s), and the cost of the
+   parts on both paths: a Jacobian (chain: one O(N) linearisation; dense: N complex sweeps,
+   O(N^2)), a pair of factorisations (O(N) / O(N^3)), a Newton iteration (3 sweeps and two
+   solves, O(N) / O(N^2)).
 
 Run: ``python benchmarks/bench_stiff.py [--quick]`` (or ``python benchmarks/run.py``).
 """
@@ -44,6 +47,8 @@ SCIPY = ("Radau", "BDF", "LSODA")
 def _method(name: str, rtol: float):
     if name == "Radau5":
         return Radau5(rtol=rtol, atol=1e-3 * rtol)
+    if name == "Radau5-dense":
+        return Radau5(rtol=rtol, atol=1e-3 * rtol, linear="dense")
     return Scipy(name, rtol=rtol, atol=1e-3 * rtol)
 
 
@@ -103,7 +108,7 @@ def bench_equal_accuracy(report, quick: bool):
            f"{'PASS' if agree <= 1e-9 else 'FAIL'}")
     grid = GRID[::2] if quick else GRID
     rows = {}
-    for name in (*SCIPY, "Radau5"):
+    for name in (*SCIPY, "Radau5-dense", "Radau5"):
         found = _loosest(name, n, problem, ref, grid)
         if found is None:
             report(f"  {name:7s} no rtol of the grid reaches {TARGET:.0e}")
@@ -113,16 +118,19 @@ def bench_equal_accuracy(report, quick: bool):
         reps = 3 if name in ("Radau", "BDF") else (5 if quick else 15)
         t = _median_time(lambda m=m: _run(n, m, problem), reps)
         rows[name] = (rtol, err, t, r.info)
-    base = min((v[2] for k, v in rows.items() if k != "Radau5"), default=math.nan)
-    best = min((k for k in rows if k != "Radau5"), key=lambda k: rows[k][2], default="-")
-    report(f"  {'method':7s} {'rtol':>7s} {'error':>8s} {'time':>10s} {'n_fev':>6s}  "
+    base = min((v[2] for k, v in rows.items() if k in SCIPY), default=math.nan)
+    best = min((k for k in rows if k in SCIPY), key=lambda k: rows[k][2], default="-")
+    report(f"  {'method':12s} {'rtol':>7s} {'error':>8s} {'time':>10s} {'n_fev':>6s}  "
            f"speed-up vs {best}")
     for name, (rtol, err, t, info) in rows.items():
         extra = (f"  ({info['n_accepted']} steps, {info['n_rejected']} rejected, "
-                 f"{info['n_jac']} Jacobians, {info['n_lu']} LU pairs)" if name == "Radau5"
-                 else "")
-        report(f"  {name:7s} {rtol:7.0e} {err:8.1e} {t * 1e3:8.2f} ms {info['n_fev']:6d}  "
+                 f"{info['n_jac']} Jacobians, {info['n_lu']} LU pairs)"
+                 if name.startswith("Radau5") else "")
+        report(f"  {name:12s} {rtol:7.0e} {err:8.1e} {t * 1e3:8.2f} ms {info['n_fev']:6d}  "
                f"x{base / t:6.2f}{extra}")
+    if "Radau5" in rows and "Radau5-dense" in rows:
+        report(f"  Radau5 (chain's O(N) Newton solves) vs Radau5-dense (complex-step Jacobian, "
+               f"LU): x{rows['Radau5-dense'][2] / rows['Radau5'][2]:.2f}")
     if "Radau5" in rows:
         sp = base / rows["Radau5"][2]
         report(f"  target Radau5 >= 10x the fastest scipy method ({best}) at error <= "
@@ -133,8 +141,8 @@ def bench_equal_accuracy(report, quick: bool):
 
 
 def _parts(n: int, reps: int):
-    """Time [s] of Radau5's parts at N links: a Jacobian, a factorisation pair, one Newton
-    iteration (3 right-hand sides and the two solves)."""
+    """Time [s] of Radau5's parts at N links, the chain's path and the dense one: a Jacobian, a
+    factorisation pair, one Newton iteration (3 right-hand sides and the two solves)."""
     sw, u, _ = _problem(n)
     c = np.ascontiguousarray
     par, terms, tt, tb = c(sw.packed()), c(u.terms), *(c(a) for a in u.tables)
@@ -147,21 +155,35 @@ def _parts(n: int, reps: int):
     sys_ = I.swimmer_system(par, terms, tt, tb)
     Z, F, W, Rr = (np.zeros((3, n + 2)) for _ in range(4))
     yt, xc = np.empty(n + 2), np.empty(n, complex)
+    f0 = I.rhs_single(0.1, y, par, terms, tt, tb)
+    bx, by = (float(b) for b in u(0.1))
+    base = np.empty((n, R.CB_SIZE))
+    fr, fc = np.empty((n, R.CF_SIZE)), np.empty((n, R.CF_SIZE), complex)
+    sr, sc = np.empty(n), np.empty(n, complex)
 
-    def jacobian():
-        R.jac_cs(0.1, y, par, terms, tt, tb, *scratch, jac)
+    def jacobian(dense):
+        if dense:
+            R.jac_cs(0.1, y, par, terms, tt, tb, *scratch, jac)
+        else:
+            R.chain_linearise(y, f0, par, bx, by, base)
 
-    def factor():
-        R._factor(jac, 1e3, 1e3 - 1e3j, e1, p1, e2, p2)
+    def factor(dense):
+        if dense:
+            R._factor(jac, 1e3, 1e3 - 1e3j, e1, p1, e2, p2)
+        else:
+            R.chain_factor(base, 1e3, fr)
+            R.chain_factor(base, 1e3 - 1e3j, fc)
 
-    def newton():
+    def newton(dense):
         R._stages(sys_, 0.1, 1e-3, False, False, 1.0, y, Z, yt, F)
         R._residual(F, W, 1e-3, Rr)
-        R._solve_angles(e1, p1, e2, p2, Rr, xc)
+        R._solve_angles(dense, e1, p1, e2, p2, fr, fc, sr, sc, Rr, xc)
 
-    jacobian()
-    factor()
-    return tuple(_median_time(f, reps) for f in (jacobian, factor, newton))
+    for dense in (False, True):
+        jacobian(dense)
+        factor(dense)
+    return tuple(_median_time(lambda f=f, d=d: f(d), reps) for d in (False, True)
+                 for f in (jacobian, factor, newton))
 
 
 def bench_scaling(report, rtols: dict, best: str, quick: bool):
@@ -172,8 +194,8 @@ def bench_scaling(report, rtols: dict, best: str, quick: bool):
            + (f", {best} at rtol {rb:.0e}" if rb else "") + "; errors against Radau5 at "
            "rtol 1e-11):")
     report(f"  {'N':>4s} {'Radau5':>10s} {'per step':>10s} {'steps':>6s} {'J':>4s} {'LU':>4s} "
-           f"{'error':>8s} | {best:>8s} {'error':>8s} {'ratio':>6s} | {'Jacobian':>9s} "
-           f"{'LU pair':>9s} {'Newton it':>9s}")
+           f"{'error':>8s} | {'dense':>9s} | {best:>8s} {'error':>8s} {'ratio':>6s} | parts "
+           f"chain / dense: {'Jacobian':>15s} {'factor pair':>15s} {'Newton it':>15s}")
     skip_scipy = False
     failures = []
     for n in ns:
@@ -199,10 +221,13 @@ def bench_scaling(report, rtols: dict, best: str, quick: bool):
                     ts = min(ts, _run(n, _method(best, rb), problem)[1])
                 cols = f"{ts * 1e3:6.0f} ms {es:8.1e} x{ts / t:5.1f}"
                 skip_scipy = ts > 20.0
-        tj, tl, tn = _parts(n, 3 if n >= 100 else 20)
+        md = _method("Radau5-dense", rt)
+        td = _median_time(lambda m=md, p=problem, n=n: _run(n, m, p), reps)
+        cj, cl, cn, dj, dl, dn = (x * 1e6 for x in _parts(n, 3 if n >= 100 else 20))
         report(f"  {n:4d} {t * 1e3:7.2f} ms {t / steps * 1e6:7.1f} us {steps:6d} "
-               f"{r.info['n_jac']:4d} {r.info['n_lu']:4d} {e:8.1e} | {cols} | "
-               f"{tj * 1e6:6.1f} us {tl * 1e6:6.1f} us {tn * 1e6:6.1f} us")
+               f"{r.info['n_jac']:4d} {r.info['n_lu']:4d} {e:8.1e} | {td * 1e3:6.1f} ms | "
+               f"{cols} | {cj:6.1f} / {dj:6.1f} us {cl:6.1f} / {dl:6.1f} us "
+               f"{cn:6.1f} / {dn:6.1f} us")
     for f in failures:
         report(f"  {f}")
 

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from magswim.fields import classic, constant, switched
+from magswim.fields.kernels import eval_field
 from magswim.model import Swimmer, connection
 from magswim.presets import magnetic_filament, paper_swimmer
 from magswim.simulate import (
@@ -209,6 +210,86 @@ def test_the_complex_step_jacobian_is_exact_on_the_one_link_swimmer():
         np.testing.assert_allclose(jac, analytic, rtol=1e-13, atol=1e-13 * np.abs(analytic).max())
 
 
+def _chain_shift_solve(y, f, par, bx, by, sig, r):
+    n = par.shape[1]
+    base = np.empty((n, R.CB_SIZE))
+    assert R.chain_linearise(y, f, par, bx, by, base) == 0
+    dt = type(sig)
+    fac = np.empty((n, R.CF_SIZE), dt)
+    assert R.chain_factor(base, sig, fac) == 0
+    x = np.array(r, dtype=dt)
+    R.chain_solve(fac, x, np.empty(n, dt))
+    return x
+
+
+@pytest.mark.parametrize("n", [2, 3, 40, 200])
+def test_the_chain_solve_is_the_dense_solve_of_the_complex_step_jacobian(n):
+    # two independent routes to (sigma - J)^-1 r: the O(N) articulated sweep of the analytically
+    # linearised balance, and LU of the complex-step Jacobian through the model kernel; at the
+    # shifts of steps from 1e-6 to 0.1 periods, real (gamma / h) and complex ((alpha - i beta)
+    # / h), on a bent filament in an oblique field
+    sw, u, y = _bent_filament(n)
+    par, terms, tt, tb = _arrays(sw, u)
+    t = 0.13
+    bx, by = (float(b) for b in u(t))
+    f = I.rhs_single(t, y, par, terms, tt, tb)
+    jac = _jac_cs(t, y, par, terms, tt, tb)[2:]
+    rng = np.random.default_rng(11)
+    fwd = 0.0
+    bwd = 0.0
+    for h in (1e-6, 1e-3, 2e-2, 1e-1):
+        for sig in (R.GAM / h, complex(R.ALP, -R.BET) / h):
+            r = rng.standard_normal(n) + (1j * rng.standard_normal(n) if isinstance(sig, complex)
+                                          else 0.0)
+            m = sig * np.eye(n) - jac
+            dense = np.linalg.solve(m, r)
+            chain = _chain_shift_solve(y, f, par, bx, by, sig, r)
+            fwd = max(fwd, np.abs(chain - dense).max() / np.abs(dense).max())
+            # backward error: the residual in the dense matrix's scale
+            bwd = max(bwd, np.abs(m @ chain - r).max() / (np.abs(m).max() * np.abs(chain).max()))
+    if n <= 3:
+        assert fwd < 1e-13 and bwd < 1e-14, (fwd, bwd)
+    else:
+        # rounding grows along the chain (the sweep does not pivot), most at long steps (the
+        # worst measured: 2e-11 of the matrix at N = 200, h = 0.1 periods); a simplified Newton
+        # iteration needs nothing near that
+        assert fwd < 1e-8 and bwd < 1e-9, (fwd, bwd)
+
+
+def test_the_chain_solve_is_exact_on_the_one_link_swimmer():
+    # one link: J = -k cos(theta - phi) (the closed form of the one-link swimmer), so
+    # (sigma - J)^-1 r = r / (sigma + k cos(theta - phi))
+    par, terms, tt, tb, L, k, phi = _one_link()
+    for th in (0.3, -1.1, 2.5):
+        y = np.array([0.0, 0.0, th])
+        f = I.rhs_single(0.0, y, par, terms, tt, tb)
+        bx, by = eval_field(terms, tt, tb, 0.0)
+        for sig in (3.0 * k, complex(2.0, -1.5) * k):
+            x = _chain_shift_solve(y, f, par, bx, by, sig, [1.0])
+            np.testing.assert_allclose(x[0], 1.0 / (sig + k * math.cos(th - phi)), rtol=1e-13)
+
+
+@pytest.mark.parametrize("n", [8, 40])
+def test_the_chain_and_dense_newton_solves_take_the_same_steps(n):
+    # the same controls on both paths: the same exact Jacobian, so the same steps, Jacobians
+    # and factorisations, and the same motion to rounding
+    sw = magnetic_filament(n)
+    par, terms, tt, tb = _arrays(sw, classic(5e-3, 2 * math.pi))
+    stops = np.array([0.0, 0.5, 1.0])
+    save = np.ones(3, bool)
+    switch = np.zeros(3, bool)
+    atol = np.full(n + 2, 1e-9)
+    outs, stats = [], []
+    for dense in (False, True):
+        out = np.empty((3, n + 2))
+        stats.append(R.radau_solve(np.zeros(n + 2), stops, save, switch, par, terms, tt, tb,
+                                   1e-6, atol, 0.0, 100_000, R.controls(dense=dense, thet=0.3,
+                                                                        keep=2.0), out))
+        outs.append(out)
+    assert stats[0] == stats[1] and stats[0][0] == R.STATUS_OK
+    assert _chain_error(outs[0], outs[1], float(sw.lengths[0])) < 1e-10
+
+
 @pytest.mark.parametrize("n", [2, 40])
 def test_the_positions_follow_the_angles_through_the_force_balance(n):
     # x_dot = C(theta) theta_dot, the swimmer's connection: the compiled one (used for the
@@ -283,17 +364,21 @@ def test_a_switch_mid_run_equals_the_two_pieces():
     assert _chain_error(on.q[2:], whole.q[2:], length) > 1e-2
 
 
-def test_nothing_that_assumes_smoothness_crosses_a_switch():
+@pytest.mark.parametrize("linear", ["chain", "dense"])
+def test_nothing_that_assumes_smoothness_crosses_a_switch(linear):
     # the same field in 20 windows: every window edge is a switch, after which the Jacobian, the
     # factorisations and the Newton guess start afresh; the motion is the field's that stays on
     sw = magnetic_filament(8)
     u = classic(5e-3, 2 * math.pi)
     times = np.linspace(0.0, 1.0, 21)
-    m = Radau5(rtol=1e-7, atol=1e-10)
+    m = Radau5(rtol=1e-7, atol=1e-10, linear=linear)
     a = simulate(sw, switched([u] * 20, times), (0, 1.0), np.zeros(10), method=m, save_at=times)
     b = simulate(sw, u, (0, 1.0), np.zeros(10), method=m, save_at=times)
     assert a.info["n_jac"] >= 20 and a.info["n_lu"] >= 20
-    assert b.info["n_jac"] < 20
+    if linear == "dense":
+        # the dense path keeps its costly Jacobian for many steps; the chain's is renewed
+        # after nearly every step anyway (contraction above 0.01)
+        assert b.info["n_jac"] < 20
     assert _chain_error(a.q, b.q, float(sw.lengths[0])) < 1e-6
 
 
@@ -337,7 +422,7 @@ def test_radau5_is_in_the_registry():
     assert isinstance(m, Radau5) and m.name == "radau5" and (m.rtol, m.atol) == (1e-8, 1e-11)
     assert method_from_name("radau5") == Radau5()
     assert Radau5().describe() == {"rtol": 1e-6, "atol": 1e-9, "max_steps": 1_000_000,
-                                   "first_step": 0.0, "method": "radau5"}
+                                   "first_step": 0.0, "linear": "chain", "method": "radau5"}
 
 
 def test_failures_are_reported():
@@ -356,7 +441,7 @@ def test_failures_are_reported():
     ({"rtol": 0.0}, "rtol"), ({"rtol": 1.0}, "rtol"), ({"rtol": math.nan}, "rtol"),
     ({"atol": 0.0}, "atol"), ({"atol": -1e-9}, "atol"), ({"max_steps": 0}, "max_steps"),
     ({"max_steps": 2.5}, "max_steps"), ({"first_step": -1.0}, "first_step"),
-    ({"first_step": math.nan}, "first_step"),
+    ({"first_step": math.nan}, "first_step"), ({"linear": "lu"}, "linear"),
 ])
 def test_bad_input_is_one_clear_error_naming_the_parameter(kw, name):
     with pytest.raises(ValueError, match=f"^{name} must") as exc:

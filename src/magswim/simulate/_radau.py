@@ -43,12 +43,25 @@ side) and integrating through the same *stops* as :func:`magswim.simulate._core.
   safety factor ``fac`` lowered after many Newton iterations, and (``pred``) the predictive
   controller of Gustafsson (Hairer & Wanner IV.8, eq. 8.25), the smaller of the two steps.
   The starting step is :mod:`._core`'s heuristic for an order-3 estimate.
-* **Jacobian.** Exact to rounding by the complex step (Squire & Trapp 1998) through the model's
-  own kernel :func:`magswim.model.kernels.rhs_into` (compiled for complex angles):
-  ``J[:, k] = Im f(theta + i 1e-30 e_k) / 1e-30``: N complex sweeps of O(N), O(N^2).
-* **Cost.** A Jacobian O(N^2) (N complex sweeps), a factorisation pair O(N^3) (dense, partial
-  pivoting, stored transposed so that the solves are contiguous ``axpy`` loops), a Newton
-  iteration O(N^2) (3 sweeps and two solves).
+* **Jacobian and linear solves.** The Newton matrices ``sigma - J`` (``sigma = gamma/h`` and
+  ``(alpha - i beta)/h``) are solved through the chain's structure, in O(N) (default):
+  :func:`chain_linearise` linearises the quasi-static balance in the angles at ``(t, y)``
+  (exactly: the links' resistances turning with their angles, the moment arms of the joint
+  forces, the magnetic torques' derivatives, the joints' transport and the springs), and with
+  ``delta = (w_hat + r) / sigma`` the system ``(sigma - J) delta = r`` becomes that
+  balance for the rate perturbations ``w_hat`` with the springs acting as joint dampers ``k /
+  sigma`` and the link terms as extra resistances. A tip-to-base articulated sweep of 3x3
+  matrices factorises it (:func:`chain_factor`, one per shift) and two O(N) sweeps solve it
+  (:func:`chain_solve`). The Jacobian is the exact one, not an approximation: its solves equal
+  the dense ones of the complex-step Jacobian to 1e-12 (tests). Being cheap, the Jacobian is
+  recomputed after a step whose Newton contraction exceeded 0.01 and the factorisations
+  renewed for step ratios beyond 1.2 (``RADAU5``'s rules). ``controls(dense=True)`` takes the
+  dense path instead: the complex step (Squire & Trapp 1998) through the model's own kernel
+  :func:`magswim.model.kernels.rhs_into` (compiled for complex angles), ``J[:, k] = Im f(theta +
+  i 1e-30 e_k) / 1e-30``, N complex sweeps (O(N^2)), and LU factorisations with partial
+  pivoting (O(N^3), stored transposed so that the solves are contiguous ``axpy`` loops).
+* **Cost.** Chain path: a Jacobian, a factorisation pair and a Newton iteration (3 sweeps and
+  two solves) are all O(N). Dense path: O(N^2), O(N^3) and O(N^2).
 * **Stops and switches** as :func:`magswim.simulate._core.rk_drive`: steps end exactly on every
   stop (:func:`magswim.simulate._core.clip_step`); at a switch the stages with ``c = 1`` of the
   step ending there are evaluated at ``nextafter(t_stop, -inf)``
@@ -56,14 +69,14 @@ side) and integrating through the same *stops* as :func:`magswim.simulate._core.
   the Newton starting guess restarts from zero, the Jacobian and the factorisations are
   recomputed, and the predictive controller and the Newton contraction estimate restart.
 
-Measured (``benchmarks/bench_stiff.py``): on the 40-link filament over one period at equal
-accuracy about 3.5 times faster than scipy's LSODA (the fastest of scipy's stiff methods there),
-10 times faster than BDF, 40 times faster than Radau; 10 times LSODA for N <= 5, 2 times at
-N = 100, where the O(N^3) factorisations and the O(N^2) Jacobian dominate a step.
+Measured (``benchmarks/bench_stiff.py``; ``docs/architecture.md`` has the figures): on the
+40-link filament over one period at equal accuracy over 10 times faster than scipy's LSODA (the
+fastest of scipy's stiff methods there); a step's cost grows like N.
 
 Entry points: :func:`radau_solve` (one swimmer) and :func:`radau_solve_batch` (``prange``).
-Compilation follows :mod:`magswim._jit` (``KERNEL`` entries; the LU helpers are compiled once
-for real and once for complex matrices, the kernel's right-hand side once for complex angles).
+Compilation follows :mod:`magswim._jit` (``KERNEL`` entries; the LU helpers and the chain's
+factorisation and solve are compiled once for real and once for complex shifts, the kernel's
+right-hand side once for complex angles).
 """
 
 from __future__ import annotations
@@ -75,7 +88,7 @@ from numba import njit, prange
 
 from .._jit import KERNEL, PARALLEL
 from ..fields.kernels import eval_field
-from ..model.kernels import ROW_L, ROW_XIN, ROW_XIT, rhs_into
+from ..model.kernels import ROW_K, ROW_L, ROW_MUN, ROW_MUT, ROW_XIN, ROW_XIT, rhs_into
 from ._core import (
     STATUS_MAX_STEPS,
     STATUS_NONFINITE,
@@ -88,10 +101,11 @@ from ._core import (
 )
 from .kernels import swimmer_rhs_call, swimmer_system
 
-__all__ = ["CSTEP", "RC_FAC_MAX", "RC_FAC_MIN", "RC_FNEWT", "RC_KEEP", "RC_NIT", "RC_PRED",
-           "RC_SAFETY", "RC_SIZE", "RC_THET", "STATUS_MAX_STEPS", "STATUS_NONFINITE",
-           "STATUS_OK", "STATUS_SINGULAR", "STATUS_STEP_TOO_SMALL", "connection_apply",
-           "controls", "jac_cs",
+__all__ = ["CB_SIZE", "CF_SIZE", "CSTEP", "RC_DENSE", "RC_FAC_MAX", "RC_FAC_MIN", "RC_FNEWT",
+           "RC_KEEP", "RC_NIT", "RC_PRED", "RC_SAFETY", "RC_SIZE", "RC_THET", "STATUS_MAX_STEPS",
+           "STATUS_NONFINITE", "STATUS_OK", "STATUS_SINGULAR", "STATUS_STEP_TOO_SMALL",
+           "chain_factor", "chain_linearise", "chain_solve", "connection_apply", "controls",
+           "jac_cs",
            "lu_factor", "lu_solve_t", "radau_solve", "radau_solve_batch", "tableau"]
 
 STATUS_SINGULAR = 4
@@ -103,23 +117,24 @@ CSTEP = 1e-30
 UROUND = 1e-16
 
 # ------------------------------------------------------------------------------ controls
-RC_THET, RC_SAFETY, RC_FAC_MIN, RC_FAC_MAX, RC_PRED, RC_NIT, RC_KEEP, RC_FNEWT = range(8)
-RC_SIZE = 8
+RC_THET, RC_SAFETY, RC_FAC_MIN, RC_FAC_MAX, RC_PRED, RC_NIT, RC_KEEP, RC_FNEWT, RC_DENSE = range(9)
+RC_SIZE = 9
 
 
-def controls(thet: float = 0.3, safety: float = 0.9, fac_min: float = 0.2, fac_max: float = 8.0,
-             pred: bool = True, nit: int = 7, keep: float = 2.0, fnewt: float = 0.0
-             ) -> np.ndarray:
+def controls(thet: float | None = None, safety: float = 0.9, fac_min: float = 0.2,
+             fac_max: float = 8.0, pred: bool = True, nit: int = 7, keep: float | None = None,
+             fnewt: float = 0.0, dense: bool = False) -> np.ndarray:
     """The controller's settings as the packed array the kernels read, ``(RC_SIZE,)`` float.
 
     Parameters
     ----------
-    thet : float
+    thet : float, optional
         Recompute the Jacobian after an accepted step whose Newton contraction rate exceeded
-        ``thet`` (``RADAU5``'s ``WORK(3)``). Its default there, 0.001, recomputes it nearly every
-        step; Hairer recommends 0.1 "when Jacobian evaluations are costly". Here one costs N
-        complex right-hand sides and forces two O(N^3) factorisations: 0.3 was the fastest of
-        the values tried (0.01, 0.1, 0.3) on elastic filaments of 10 to 200 links.
+        ``thet`` (``RADAU5``'s ``WORK(3)``, 0.001 there; Hairer recommends 0.1 "when Jacobian
+        evaluations are costly"). Default 0.01 for the chain's O(N) solve and 0.3 for the dense
+        one (a dense Jacobian costs N complex right-hand sides and forces two O(N^3)
+        factorisations): the fastest of the values tried (0.001 to 0.3) on elastic filaments of
+        10 to 200 links.
     safety : float
         Safety factor of the step-size controller.
     fac_min, fac_max : float
@@ -128,16 +143,25 @@ def controls(thet: float = 0.3, safety: float = 0.9, fac_min: float = 0.2, fac_m
         Gustafsson's predictive controller (else the classical one).
     nit : int
         Newton iterations allowed per step.
-    keep : float
+    keep : float, optional
         Keep the step (and the factorisations) when the controller asks for a ratio in
-        ``[1, keep]`` and the Jacobian is kept (``RADAU5``'s ``QUOT2``, 1.2 there; a
-        factorisation pair costs about as much as the rest of a step here, and 2.0 was faster
-        than 1.2 and 1.5 on the filaments tried).
+        ``[1, keep]`` and the Jacobian is kept (``RADAU5``'s ``QUOT2``, 1.2 there). Default 1.2
+        for the chain's solve, 2.0 for the dense one (a dense factorisation pair costs about as
+        much as the rest of a step; 2.0 was faster than 1.2 and 1.5 there).
     fnewt : float
         The Newton iterations stop when their predicted remaining error is below ``fnewt`` (in
         units of the internal tolerances; ``RADAU5``'s ``WORK(4)``); 0 takes ``RADAU5``'s
         default ``max(10 eps / rtol', min(0.03, sqrt(rtol')))``. Smaller is slower and safer.
+    dense : bool
+        Solve the Newton systems with the dense complex-step Jacobian and LU factors
+        (:func:`jac_cs`, :func:`lu_factor`; O(N^2) and O(N^3)) instead of the chain's O(N)
+        linearised balance (:func:`chain_linearise`, :func:`chain_factor`, :func:`chain_solve`).
+        Both Jacobians are exact: the steps are the same, to rounding.
     """
+    if thet is None:
+        thet = 0.3 if dense else 0.01
+    if keep is None:
+        keep = 2.0 if dense else 1.2
     c = np.empty(RC_SIZE)
     c[RC_THET] = thet
     c[RC_SAFETY] = safety
@@ -147,6 +171,7 @@ def controls(thet: float = 0.3, safety: float = 0.9, fac_min: float = 0.2, fac_m
     c[RC_NIT] = nit
     c[RC_KEEP] = keep
     c[RC_FNEWT] = fnewt
+    c[RC_DENSE] = 1.0 if dense else 0.0
     return c
 
 
@@ -286,7 +311,7 @@ def _factor(jac, fac1, facc, e1, p1, e2, p2):
 
 
 @njit(**KERNEL)
-def _estimate(e1, p1, hs, par, y, D, v, xt):
+def _estimate(dense, e1, p1, fr, sr, hs, par, y, D, v, xt):
     """The error estimate ``v <- (gamma/h - J)^-1 v`` for the whole state (``v (N+2,)`` holds
     ``f + D`` on entry, ``D = (d_1 Z_1 + d_2 Z_2 + d_3 Z_3) / h``): the angles by the real
     factors, ``x, y`` through the force balance, ``v_xy = C(y) (v_theta - h D_theta / gamma) +
@@ -299,8 +324,11 @@ def _estimate(e1, p1, hs, par, y, D, v, xt):
     into ``v_xy`` multiplied by ``h |lambda|`` and the staleness of ``J_xy``, and the step size
     collapses; with ``C`` at the current angles it cancels.
     """
-    n = e1.shape[0]
-    lu_solve_t(e1, p1, v[2:])
+    n = xt.shape[0]
+    if dense:
+        lu_solve_t(e1, p1, v[2:])
+    else:
+        chain_solve(fr, v[2:], sr)
     for j in range(n):
         xt[j] = v[2 + j] - D[2 + j] * hs / GAM
     vx, vy = connection_apply(y, par, xt)
@@ -309,15 +337,22 @@ def _estimate(e1, p1, hs, par, y, D, v, xt):
 
 
 @njit(**KERNEL)
-def _solve_angles(e1, p1, e2, p2, R, xc):
+def _solve_angles(dense, e1, p1, e2, p2, fr, fc, sr, sc, R, xc):
     """The Newton corrections of the angles, in place on ``R (3, N+2)`` (rows: the transformed
     stages; columns ``2..``): ``R[0] <- (fac1 - J)^-1 R[0]`` and ``R[1] + i R[2] <- (facc -
-    J)^-1 (R[1] + i R[2])`` on the angle block (``xc (N,)`` complex scratch)."""
-    n = e1.shape[0]
-    lu_solve_t(e1, p1, R[0, 2:])
+    J)^-1 (R[1] + i R[2])`` on the angle block (``xc (N,)`` complex scratch), by the dense
+    factors (``e1, p1, e2, p2``) or the chain's (``fr, fc``; ``sr, sc`` scratch)."""
+    n = xc.shape[0]
+    if dense:
+        lu_solve_t(e1, p1, R[0, 2:])
+    else:
+        chain_solve(fr, R[0, 2:], sr)
     for j in range(n):
         xc[j] = R[1, 2 + j] + 1j * R[2, 2 + j]
-    lu_solve_t(e2, p2, xc)
+    if dense:
+        lu_solve_t(e2, p2, xc)
+    else:
+        chain_solve(fc, xc, sc)
     for j in range(n):
         R[1, 2 + j] = xc[j].real
         R[2, 2 + j] = xc[j].imag
@@ -401,6 +436,273 @@ def connection_apply(y, par, w):
     return -(s11 * fx - s01 * fy) / det, -(s00 * fy - s01 * fx) / det
 
 
+# ------------------------------------------------------------------------- the chain's Newton solve
+# Per-link quantities of the linearised balance at the Jacobian's point (columns of ``base``)
+(CB_R00, CB_R01, CB_R11, CB_RW0, CB_RW1, CB_RWW, CB_M0, CB_M1, CB_M2, CB_G0, CB_G1, CB_XS,
+ CB_XC, CB_K, CB_VX, CB_VY) = range(16)
+CB_SIZE = 16
+# ... and of its factorisation for one shift sigma (columns of ``fac``; link 0 keeps the inverse
+# of the whole body's 3x3 matrix in CF_AB.. and 1 / sigma in CF_D)
+(CF_AB, CF_AC, CF_AR, CF_ID, CF_D, CF_X0, CF_X1, CF_M0, CF_M1, CF_M2, CF_G0, CF_G1, CF_XS,
+ CF_XC) = (0, 9, 12, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25)
+CF_SIZE = 26
+
+
+@njit(**KERNEL)
+def chain_linearise(y, f, par, bx, by, base):
+    """The chain's balance linearised in the angles at the state ``y (N+2,)`` with rates ``f =
+    q_dot(t, y) (N+2,)`` and field ``(bx, by)`` [T]: per-link terms ``base (N, CB_SIZE)`` from
+    which :func:`chain_factor` and :func:`chain_solve` solve ``(sigma - J) delta = r`` for the
+    *exact* angle Jacobian ``J = d theta_dot / d theta`` in O(N). Returns 0, or 1 when a term is
+    not finite.
+
+    The balance of link ``j`` about its proximal joint ``p_j``, with ``nu_j = (v_j, w_j)`` its
+    motion there and ``Phi_j`` the wrench its parent applies through the joint, is ``R_j nu_j =
+    tau_j e_3 + Phi_j - X_{j+1}^T Phi_{j+1}`` (``R_j`` the RFT resistance, ``tau_j`` the
+    magnetic and spring torques, ``X_{j+1}`` the rigid transport to ``p_{j+1}``), with ``nu_{j+1}
+    = X_{j+1} nu_j + e_3 s_{j+1}`` and the joint passing force only. Perturbing the angles by
+    ``delta`` changes, link by link, ``R_j``'s orientation (``-R_j' nu_j delta_j``), the moment
+    arm of the distal joint's force (``L_j (t_j . F_{j+1}) delta_j``), the magnetic torque
+    (``d tau_j / d theta_j delta_j``), the transport ``X_{j+1}`` (``-L_j w_j t_j delta_j``) and
+    the springs (``k (delta_{j+1} - delta_j)``, a torque on the joint's relative angle). These
+    are the columns: ``R_j`` (``CB_R00..CB_RWW``), ``m_j`` (``CB_M0..2``, the link's own terms),
+    ``g_j`` (``CB_G0, CB_G1``, the transport's), ``X_j``'s arm ``L_{j-1} n_{j-1}`` (``CB_XS,
+    CB_XC``), the spring ``k_{j-1}`` (``CB_K``) and the joint velocity ``v_j`` (``CB_VX, CB_VY``).
+    """
+    n = f.shape[0] - 2
+    # joint velocities (forward), then the forces through the joints (backward)
+    vx = f[0]
+    vy = f[1]
+    for j in range(n):
+        if j > 0:
+            L = par[ROW_L, j - 1]
+            w = f[1 + j]
+            vx -= L * w * math.sin(y[1 + j])
+            vy += L * w * math.cos(y[1 + j])
+        base[j, CB_VX] = vx
+        base[j, CB_VY] = vy
+    fx = 0.0  # force of link j on link j + 1 (zero beyond the tip)
+    fy = 0.0
+    for j in range(n - 1, -1, -1):
+        L = par[ROW_L, j]
+        xt = par[ROW_XIT, j] * L
+        xn = par[ROW_XIN, j] * L
+        c = math.cos(y[2 + j])
+        s = math.sin(y[2 + j])
+        w = f[2 + j]
+        vx = base[j, CB_VX]
+        vy = base[j, CB_VY]
+        r00 = xt * c * c + xn * s * s
+        r01 = (xt - xn) * c * s
+        r11 = xt * s * s + xn * c * c
+        rw0 = -0.5 * xn * L * s
+        rw1 = 0.5 * xn * L * c
+        base[j, CB_R00] = r00
+        base[j, CB_R01] = r01
+        base[j, CB_R11] = r11
+        base[j, CB_RW0] = rw0
+        base[j, CB_RW1] = rw1
+        base[j, CB_RWW] = xn * L * L * (1.0 / 3.0)
+        # R_j' nu_j: R_ff' = (xt - xn) (n t^T + t n^T), rfw' = -xn L/2 t
+        q = xt - xn
+        d00 = -2.0 * q * c * s
+        d01 = q * (c * c - s * s)
+        d11 = 2.0 * q * c * s
+        rt0 = -0.5 * xn * L * c
+        rt1 = -0.5 * xn * L * s
+        mt = par[ROW_MUT, j]
+        mn = par[ROW_MUN, j]
+        dtau = (-mt * c + mn * s) * bx + (-mt * s - mn * c) * by
+        base[j, CB_M0] = -(d00 * vx + d01 * vy + rt0 * w)
+        base[j, CB_M1] = -(d01 * vx + d11 * vy + rt1 * w)
+        base[j, CB_M2] = -(rt0 * vx + rt1 * vy) + L * (c * fx + s * fy) + dtau
+        # the force through joint j: the distal one plus link j's own drag
+        fx += r00 * vx + r01 * vy + rw0 * w
+        fy += r01 * vx + r11 * vy + rw1 * w
+        if j > 0:
+            Lp = par[ROW_L, j - 1]
+            cp = math.cos(y[1 + j])
+            sp = math.sin(y[1 + j])
+            wp = f[1 + j]
+            base[j, CB_G0] = -Lp * wp * cp
+            base[j, CB_G1] = -Lp * wp * sp
+            base[j, CB_XS] = -Lp * sp
+            base[j, CB_XC] = Lp * cp
+            base[j, CB_K] = par[ROW_K, j - 1]
+        else:
+            base[j, CB_G0] = 0.0
+            base[j, CB_G1] = 0.0
+            base[j, CB_XS] = 0.0
+            base[j, CB_XC] = 0.0
+            base[j, CB_K] = 0.0
+    for j in range(n):
+        for k in range(CB_SIZE):
+            if not math.isfinite(base[j, k]):
+                return 1
+    return 0
+
+
+@njit(**KERNEL)
+def chain_factor(base, sig, fac):
+    """Factorise ``sigma - J`` (``sig`` real or complex, ``fac (N, CF_SIZE)`` of its type) from
+    :func:`chain_linearise`'s ``base``: a tip-to-base articulated sweep of 3x3 matrices, O(N).
+    Returns 0, or ``j + 1`` when the pivot of joint ``j`` (or the whole body's matrix) is zero.
+
+    With ``delta = (w_hat + r) / sigma`` the Newton system is the linearised balance for the
+    rate perturbations ``w_hat`` in which the link's own terms act like a rotational resistance
+    ``R~_j = R_j - m_j e_3^T / sigma``, the transport's like ``X~_j = X_j + g_j e_3^T / sigma``
+    and the springs like joint dampers ``d_j = k_{j-1} / sigma``. The sub-chain from link ``j``
+    needs the wrench ``A_j nu_j + beta_j`` at its joint, ``A_j = R~_j + X_{j+1}^T Abar_{j+1}
+    X~_{j+1}``; eliminating the joint rate, ``Abar_j = A_j - A_j e_3 e_3^T A_j / D_j`` with the
+    pivot ``D_j = e_3^T A_j e_3 + d_j``; the free base solves ``A_0 nu_0 = -beta_0``.
+    """
+    n = base.shape[0]
+    isg = 1.0 / sig
+    # X_{j+1}^T Abar_{j+1} X~_{j+1} of the child, carried to its parent
+    q00 = q01 = q02 = q10 = q11 = q12 = q20 = q21 = q22 = 0.0 * isg
+    for j in range(n - 1, -1, -1):
+        m0 = base[j, CB_M0] * isg
+        m1 = base[j, CB_M1] * isg
+        m2 = base[j, CB_M2] * isg
+        fac[j, CF_M0] = m0
+        fac[j, CF_M1] = m1
+        fac[j, CF_M2] = m2
+        rw0 = base[j, CB_RW0]
+        rw1 = base[j, CB_RW1]
+        a00 = base[j, CB_R00] + q00
+        a01 = base[j, CB_R01] + q01
+        a02 = rw0 - m0 + q02
+        a10 = base[j, CB_R01] + q10
+        a11 = base[j, CB_R11] + q11
+        a12 = rw1 - m1 + q12
+        a20 = rw0 + q20
+        a21 = rw1 + q21
+        a22 = base[j, CB_RWW] - m2 + q22
+        if j > 0:
+            d = base[j, CB_K] * isg
+            D = a22 + d
+            if D == 0.0:
+                return j + 1
+            iD = 1.0 / D
+            fac[j, CF_AC] = a02
+            fac[j, CF_AC + 1] = a12
+            fac[j, CF_AC + 2] = a22
+            fac[j, CF_AR] = a20
+            fac[j, CF_AR + 1] = a21
+            fac[j, CF_AR + 2] = a22
+            fac[j, CF_ID] = iD
+            fac[j, CF_D] = d
+            # Abar = A - A e3 e3^T A / D
+            b00 = a00 - a02 * a20 * iD
+            b01 = a01 - a02 * a21 * iD
+            b02 = a02 - a02 * a22 * iD
+            b10 = a10 - a12 * a20 * iD
+            b11 = a11 - a12 * a21 * iD
+            b12 = a12 - a12 * a22 * iD
+            b20 = a20 - a22 * a20 * iD
+            b21 = a21 - a22 * a21 * iD
+            b22 = a22 - a22 * a22 * iD
+            fac[j, CF_AB] = b00
+            fac[j, CF_AB + 1] = b01
+            fac[j, CF_AB + 2] = b02
+            fac[j, CF_AB + 3] = b10
+            fac[j, CF_AB + 4] = b11
+            fac[j, CF_AB + 5] = b12
+            fac[j, CF_AB + 6] = b20
+            fac[j, CF_AB + 7] = b21
+            fac[j, CF_AB + 8] = b22
+            xs = base[j, CB_XS]
+            xc = base[j, CB_XC]
+            x0 = xs + base[j, CB_G0] * isg
+            x1 = xc + base[j, CB_G1] * isg
+            fac[j, CF_X0] = x0
+            fac[j, CF_X1] = x1
+            fac[j, CF_G0] = base[j, CB_G0] * isg
+            fac[j, CF_G1] = base[j, CB_G1] * isg
+            fac[j, CF_XS] = xs
+            fac[j, CF_XC] = xc
+            # P = Abar X~ (X~ = I + (x0, x1, 0) e3^T), then Q = X^T P (X^T adds xs, xc rows)
+            p02 = b00 * x0 + b01 * x1 + b02
+            p12 = b10 * x0 + b11 * x1 + b12
+            p22 = b20 * x0 + b21 * x1 + b22
+            q00 = b00
+            q01 = b01
+            q02 = p02
+            q10 = b10
+            q11 = b11
+            q12 = p12
+            q20 = xs * b00 + xc * b10 + b20
+            q21 = xs * b01 + xc * b11 + b21
+            q22 = xs * p02 + xc * p12 + p22
+        else:
+            # the whole body: A_0^-1 by cofactors
+            c00 = a11 * a22 - a12 * a21
+            c01 = a02 * a21 - a01 * a22
+            c02 = a01 * a12 - a02 * a11
+            det = a00 * c00 + a10 * c01 + a20 * c02
+            if det == 0.0:
+                return 1
+            idet = 1.0 / det
+            fac[0, CF_AB] = c00 * idet
+            fac[0, CF_AB + 1] = c01 * idet
+            fac[0, CF_AB + 2] = c02 * idet
+            fac[0, CF_AB + 3] = (a12 * a20 - a10 * a22) * idet
+            fac[0, CF_AB + 4] = (a00 * a22 - a02 * a20) * idet
+            fac[0, CF_AB + 5] = (a02 * a10 - a00 * a12) * idet
+            fac[0, CF_AB + 6] = (a10 * a21 - a11 * a20) * idet
+            fac[0, CF_AB + 7] = (a01 * a20 - a00 * a21) * idet
+            fac[0, CF_AB + 8] = (a00 * a11 - a01 * a10) * idet
+            fac[0, CF_D] = isg
+    return 0
+
+
+@njit(**KERNEL)
+def chain_solve(fac, r, sc):
+    """Solve ``(sigma - J) delta = r`` in place (``r (N,)``, of ``fac``'s type) from
+    :func:`chain_factor`'s ``fac``; ``sc (N,)`` scratch of the same type. Two O(N) sweeps: tip to
+    base for the sub-chains' wrench offsets ``beta_j``, base to tip for the rates ``w_hat``."""
+    n = fac.shape[0]
+    isg = fac[0, CF_D]
+    # tip to base: beta_j = -m_j r_j + X_{j+1}^T betabar_{j+1}
+    e0 = e1 = e2 = 0.0 * isg
+    for j in range(n - 1, 0, -1):
+        rj = r[j]
+        rp = r[j - 1]
+        b0 = e0 - fac[j, CF_M0] * rj
+        b1 = e1 - fac[j, CF_M1] * rj
+        b2 = e2 - fac[j, CF_M2] * rj
+        sc[j] = b2
+        k0 = fac[j, CF_G0] * rp
+        k1 = fac[j, CF_G1] * rp
+        qq = (b2 + fac[j, CF_D] * (rj - rp)) * fac[j, CF_ID]
+        t0 = fac[j, CF_AB] * k0 + fac[j, CF_AB + 1] * k1 + b0 - fac[j, CF_AC] * qq
+        t1 = fac[j, CF_AB + 3] * k0 + fac[j, CF_AB + 4] * k1 + b1 - fac[j, CF_AC + 1] * qq
+        t2 = fac[j, CF_AB + 6] * k0 + fac[j, CF_AB + 7] * k1 + b2 - fac[j, CF_AC + 2] * qq
+        e0 = t0
+        e1 = t1
+        e2 = fac[j, CF_XS] * t0 + fac[j, CF_XC] * t1 + t2
+    b0 = e0 - fac[0, CF_M0] * r[0]
+    b1 = e1 - fac[0, CF_M1] * r[0]
+    b2 = e2 - fac[0, CF_M2] * r[0]
+    n0 = -(fac[0, CF_AB] * b0 + fac[0, CF_AB + 1] * b1 + fac[0, CF_AB + 2] * b2)
+    n1 = -(fac[0, CF_AB + 3] * b0 + fac[0, CF_AB + 4] * b1 + fac[0, CF_AB + 5] * b2)
+    n2 = -(fac[0, CF_AB + 6] * b0 + fac[0, CF_AB + 7] * b1 + fac[0, CF_AB + 8] * b2)
+    sc[0] = n2
+    # base to tip: the joint rates, then the links' rates
+    for j in range(1, n):
+        rp = r[j - 1]
+        p0 = n0 + fac[j, CF_X0] * n2 + fac[j, CF_G0] * rp
+        p1 = n1 + fac[j, CF_X1] * n2 + fac[j, CF_G1] * rp
+        sh = -(fac[j, CF_AR] * p0 + fac[j, CF_AR + 1] * p1 + fac[j, CF_AR + 2] * n2 + sc[j]
+               + fac[j, CF_D] * (r[j] - rp)) * fac[j, CF_ID]
+        n0 = p0
+        n1 = p1
+        n2 = n2 + sh
+        sc[j] = n2
+    for j in range(n):
+        r[j] = (sc[j] + r[j]) * isg
+
+
 # ------------------------------------------------------------------------------ the Jacobian
 @njit(**KERNEL)
 def jac_cs(t, y, par, terms, tab_t, tab_b, thc, ac, bc, outc, jac):
@@ -457,6 +759,7 @@ def radau_solve(y0, t_stops, save, switch, par, terms, tab_t, tab_b, rtol, atol,
     pred = ctl[RC_PRED] != 0.0
     nit = int(ctl[RC_NIT])
     keep = ctl[RC_KEEP]
+    dense = ctl[RC_DENSE] != 0.0
     cfac = safety * (1 + 2 * nit)
     # RADAU5's tolerances: the error estimate is of order 3, the method of order 5
     rt = 0.1 * rtol ** (2.0 / 3.0)
@@ -480,15 +783,22 @@ def radau_solve(y0, t_stops, save, switch, par, terms, tab_t, tab_b, rtol, atol,
     ev = np.empty(n)
     xt = np.empty(N)
     xc = np.empty(N, dtype=np.complex128)
-    jac = np.zeros((n, N))
-    e1 = np.empty((N, N))
-    e2 = np.empty((N, N), dtype=np.complex128)
-    p1 = np.empty(N, dtype=np.int64)
-    p2 = np.empty(N, dtype=np.int64)
+    # the dense path: the complex-step Jacobian and LU factors; else the chain's O(N) terms
+    nd = N if dense else 1
+    jac = np.zeros((n, nd))
+    e1 = np.empty((nd, nd))
+    e2 = np.empty((nd, nd), dtype=np.complex128)
+    p1 = np.empty(nd, dtype=np.int64)
+    p2 = np.empty(nd, dtype=np.int64)
     thc = np.empty(N, dtype=np.complex128)
     ac = np.empty((N, 4), dtype=np.complex128)
     bc = np.empty(N, dtype=np.complex128)
     outc = np.empty(n, dtype=np.complex128)
+    base = np.empty((N, CB_SIZE))
+    fr = np.empty((N, CF_SIZE))
+    fc = np.empty((N, CF_SIZE), dtype=np.complex128)
+    s_r = np.empty(N)
+    s_c = np.empty(N, dtype=np.complex128)
 
     n_stops = t_stops.shape[0]
     t = t_stops[0]
@@ -556,21 +866,30 @@ def radau_solve(y0, t_stops, save, switch, par, terms, tab_t, tab_b, rtol, atol,
             if hs < 1e-14 * max(1.0, abs(t)):
                 return STATUS_STEP_TOO_SMALL, nfev, nacc, nrej, njac, nlu
             if need_jac:
-                jac_cs(t, y, par, terms, tab_t, tab_b, thc, ac, bc, outc, jac)
                 njac += 1
                 need_jac = False
                 jac_fresh = True
                 h_lu = 0.0
-                for i in range(n):
-                    for j in range(N):
-                        if not math.isfinite(jac[i, j]):
-                            return STATUS_NONFINITE, nfev, nacc, nrej, njac, nlu
+                if dense:
+                    jac_cs(t, y, par, terms, tab_t, tab_b, thc, ac, bc, outc, jac)
+                    for i in range(n):
+                        for j in range(N):
+                            if not math.isfinite(jac[i, j]):
+                                return STATUS_NONFINITE, nfev, nacc, nrej, njac, nlu
+                else:
+                    bx, by = eval_field(terms, tab_t, tab_b, t)
+                    if chain_linearise(y, f0, par, bx, by, base) != 0:
+                        return STATUS_NONFINITE, nfev, nacc, nrej, njac, nlu
             # factorisations for this step, unless the valid ones are for it (to rounding)
             if h_lu <= 0.0 or abs(hs - h_lu) > 1e-6 * h_lu:
                 fac1 = GAM / hs
                 facc = (ALP - 1j * BET) / hs
                 nlu += 1
-                if _factor(jac, fac1, facc, e1, p1, e2, p2) != 0:
+                if dense:
+                    sing = _factor(jac, fac1, facc, e1, p1, e2, p2)
+                else:
+                    sing = chain_factor(base, fac1, fr) + chain_factor(base, facc, fc)
+                if sing != 0:
                     nsing += 1
                     if nsing >= 5:
                         return STATUS_SINGULAR, nfev, nacc, nrej, njac, nlu
@@ -610,7 +929,7 @@ def radau_solve(y0, t_stops, save, switch, par, terms, tab_t, tab_b, rtol, atol,
                 _stages(sys, t, hs, last, sw, t_target, y, Z, yt, F)
                 nfev += 3
                 _residual(F, W, hs, R)
-                _solve_angles(e1, p1, e2, p2, R, xc)
+                _solve_angles(dense, e1, p1, e2, p2, fr, fc, s_r, s_c, R, xc)
                 newt += 1
                 dyno = 0.0
                 for i in range(2, n):
@@ -670,7 +989,7 @@ def radau_solve(y0, t_stops, save, switch, par, terms, tab_t, tab_b, rtol, atol,
             for i in range(n):
                 F[0, i] = (DD1 * Z[0, i] + DD2 * Z[1, i] + DD3 * Z[2, i]) * ih
                 ev[i] = F[0, i] + f0[i]
-            _estimate(e1, p1, hs, par, y, F[0], ev, xt)
+            _estimate(dense, e1, p1, fr, s_r, hs, par, y, F[0], ev, xt)
             err = 0.0
             for i in range(n):
                 err += (ev[i] / scal[i]) ** 2
@@ -682,7 +1001,7 @@ def radau_solve(y0, t_stops, save, switch, par, terms, tab_t, tab_b, rtol, atol,
                 nfev += 1
                 for i in range(n):
                     ev[i] = F[1, i] + F[0, i]
-                _estimate(e1, p1, hs, par, y, F[0], ev, xt)
+                _estimate(dense, e1, p1, fr, s_r, hs, par, y, F[0], ev, xt)
                 err = 0.0
                 for i in range(n):
                     err += (ev[i] / scal[i]) ** 2

@@ -40,7 +40,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .._validate import require_int, require_range
+from .._validate import require_choice, require_int, require_range
 from . import _lanes, _radau
 from . import kernels as I
 from ._core import STATUS_MESSAGES, STATUS_OK
@@ -487,8 +487,8 @@ class Scipy(Method):
 @dataclass(frozen=True)
 class Radau5(Method):
     """Compiled stiff integrator: Radau IIA of order 5 (Hairer & Wanner's ``RADAU5``, see
-    :mod:`magswim.simulate._radau`) with an exact complex-step Jacobian and the ``N x N`` angle
-    block's LU factorisations kept while they serve. The method for stiff elastic chains
+    :mod:`magswim.simulate._radau`) with the exact Jacobian of the angles, its Newton systems
+    solved through the chain's structure in O(N) per step. The method for stiff elastic chains
     (:func:`magswim.presets.magnetic_filament`), where the explicit methods need steps of the
     fastest bending mode's time scale (``~ N**-4``). Batches run in parallel, sample by sample.
 
@@ -508,18 +508,31 @@ class Radau5(Method):
         A step costs O(N**2) to O(N**3), so this is a guard against a run that will not finish.
     first_step : float
         Initial step [s]; 0 picks one (Hairer's heuristic, as the explicit methods).
+    linear : {"chain", "dense"}
+        How the Newton systems are solved: ``"chain"`` (default) by the chain's linearised
+        balance, a tip-to-base articulated sweep (O(N) per Jacobian, factorisation and solve);
+        ``"dense"`` by the complex-step Jacobian through the model kernel and dense LU
+        factorisations (O(N^2) and O(N^3)). Both Jacobians are exact, so the two take the same
+        steps to rounding; the dense path is the reference and the benchmark's baseline.
     """
 
     rtol: float = 1e-6
     atol: float = 1e-9
     max_steps: int = 1_000_000
     first_step: float = 0.0
+    linear: str = "chain"
+
+    LINEAR: ClassVar[tuple[str, ...]] = ("chain", "dense")
 
     def __post_init__(self):
         require_range("rtol", self.rtol, gt=0.0, lt=1.0)
         require_range("atol", self.atol, gt=0.0)
         require_int("max_steps", self.max_steps, ge=1)
         require_range("first_step", self.first_step, ge=0.0)
+        require_choice("linear", self.linear, self.LINEAR)
+
+    def _controls(self) -> np.ndarray:
+        return _radau.controls(dense=self.linear == "dense")
 
     @property
     def name(self) -> str:
@@ -530,7 +543,7 @@ class Radau5(Method):
         out = np.empty((p.n_saved, p.q0.shape[0]))
         st, nf, na, nr, nj, nl = _radau.radau_solve(
             p.q0, p.stops, p.save, p.switch, p.par, p.terms, p.tab_t, p.tab_b, float(self.rtol),
-            p.atol, float(self.first_step), int(self.max_steps), _radau.controls(), out)
+            p.atol, float(self.first_step), int(self.max_steps), self._controls(), out)
         if st != STATUS_OK:
             msg = status_message(st)
             if st == I.STATUS_MAX_STEPS:
@@ -547,7 +560,7 @@ class Radau5(Method):
             _radau.radau_solve_batch(p.q0[c0:c1], p.stops, p.save, p.switch, p.par[c0:c1],
                                      p.terms[c0:c1], p.tab_t, p.tab_b, float(self.rtol), p.atol,
                                      float(self.first_step), int(self.max_steps),
-                                     _radau.controls(), out[c0:c1], full[c0:c1])
+                                     self._controls(), out[c0:c1], full[c0:c1])
         stats[:] = full[:, :4]
         return out, stats
 
