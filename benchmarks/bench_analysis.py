@@ -117,9 +117,25 @@ def bench_design_sweep(n: int = 100, periods: int = 20, subset: int = 12) -> dic
         errs.append(abs(dx - res.dx[i, j]))
     t_sub = time.perf_counter() - t
     t_base = t_sub / subset * n * n
+
+    # the same grid with every cell integrated on its own (the cells of a flat array; the
+    # sweep's grid runs in lockstep tiles of 4 x 4 cells), and both against a tight reference
+    g1, g2 = np.meshgrid(c, c, indexing="ij")
+    magnetization_cells(g1.ravel()[:3], g2.ravel()[:3], periods=2)  # compile
+    t = time.perf_counter()
+    alone = magnetization_cells(g1.ravel(), g2.ravel(), periods=periods)
+    t_alone = time.perf_counter() - t
+    pick = rng.choice(n * n, size=4 * subset, replace=False)
+    tight = magnetization_cells(g1.ravel()[pick], g2.ravel()[pick], periods=periods,
+                                rtol=1e-11, atol=1e-14)
+    scale = float(np.abs(tight["dx"]).max())
+    err_tiles = float(np.abs(res.dx.ravel()[pick] - tight["dx"]).max()) / scale
+    err_alone = float(np.abs(alone["dx"][pick] - tight["dx"]).max()) / scale
     return {"grid": f"{n}x{n}", "periods": periods, "ours_s": t_ours,
             "baseline_extrapolated_s": t_base, "speedup": t_base / t_ours,
             "max_abs_dx_difference_vs_baseline": float(max(errs)),
+            "per_cell_s": t_alone, "lockstep_tiles_speedup_vs_per_cell": t_alone / t_ours,
+            "dx_error_lockstep_tiles": err_tiles, "dx_error_per_cell": err_alone,
             "best_grid": res.best_grid.to_dict()}
 
 
@@ -176,6 +192,11 @@ def main(argv: list[str] | None = None) -> int:
           f"(target < 30 s for 100 x 100); serial solve_ivp baseline extrapolated "
           f"{d['baseline_extrapolated_s']:.1f} s -> {d['speedup']:.1f}x; "
           f"max |dx| difference {d['max_abs_dx_difference_vs_baseline']:.2e} L")
+    print(f"  lockstep tiles of 4 x 4 cells vs every cell on its own (same process, rtol 1e-6): "
+          f"{d['ours_s']:.2f} s vs {d['per_cell_s']:.2f} s -> "
+          f"x{d['lockstep_tiles_speedup_vs_per_cell']:.2f}; dx error against rtol 1e-11 "
+          f"(relative to the largest |dx|): {d['dx_error_lockstep_tiles']:.1e} vs "
+          f"{d['dx_error_per_cell']:.1e}")
     c = bench_continuation()
     print(f"continuation through the step-out fold: {c['points']} points in {c['ours_s']:.2f} s "
           f"(fold at Mn = {c['fold']:.10f}, closed form 1/3, error {abs(c['fold'] - 1 / 3):.1e}; "

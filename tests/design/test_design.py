@@ -73,7 +73,43 @@ def test_cells_are_vectorised_over_any_shape():
     out = magnetization_cells(g1, g2, periods=3)
     assert out["dx"].shape == (2, 3)
     one = magnetization_cells(np.array([0.2]), np.array([0.6]), periods=3)
-    assert one["dx"][0] == pytest.approx(out["dx"][1, 2], rel=1e-12)
+    # a grid's cells share lockstep tiles (steps accepted when all 16 pass the error test), a
+    # lone cell runs on its own: equal at the tolerance's level (rtol 1e-6), not to rounding
+    assert one["dx"][0] == pytest.approx(out["dx"][1, 2], rel=1e-5)
+    assert one["dx"][0] != out["dx"][1, 2]
+
+
+def test_grid_cells_in_lockstep_tiles_agree_with_cells_on_their_own():
+    # 7 x 6 cells: four 4 x 4 tiles, three of them partial (padded with copies); every cell
+    # within the tolerance of the same cell integrated alone, and of a tight reference
+    c1 = np.linspace(0.05, 0.9, 7)
+    c2 = np.linspace(0.1, 0.8, 6)
+    g1, g2 = np.meshgrid(c1, c2, indexing="ij")
+    grid = magnetization_cells(g1, g2, periods=4)
+    alone = magnetization_cells(g1.ravel(), g2.ravel(), periods=4)
+    tight = magnetization_cells(g1.ravel(), g2.ravel(), periods=4, rtol=1e-11, atol=1e-14)
+    scale = np.abs(tight["dx"]).max()
+    assert np.abs(grid["dx"].ravel() - tight["dx"]).max() < 1e-5 * scale
+    assert np.abs(alone["dx"] - tight["dx"]).max() < 1e-5 * scale
+    np.testing.assert_allclose(grid["efficiency"].ravel(), tight["efficiency"], rtol=1e-4)
+
+
+def test_tiles_are_whole_blocks_and_chunks_follow_them():
+    from magswim.design.magnetization import TILE, tile_chunks, tile_order
+    from magswim.simulate import Dop853
+
+    order, first = tile_order((6, 5))
+    lanes = Dop853.LANES
+    assert TILE * TILE == lanes and order.size == 4 * lanes  # tiles 4x4, 4x1, 2x4, 2x1
+    np.testing.assert_array_equal(order[first], np.arange(30))  # every cell once, in place
+    i, j = np.unravel_index(order, (6, 5))
+    for blk in range(4):
+        sl = slice(blk * lanes, (blk + 1) * lanes)
+        assert np.ptp(i[sl] // TILE) == 0 and np.ptp(j[sl] // TILE) == 0  # one tile a block
+    assert tile_chunks({"c1": 2, "c2": 5}, (9, 9)) == {"c1": 4, "c2": 8}
+    assert tile_chunks(3, (9, 9)) == {"c1": 4, "c2": 4}
+    assert tile_chunks(None, (50, 50), max_workers=2) == {"c1": 8, "c2": 50}
+    assert tile_chunks({"c1": 0}, (9, 9)) == {"c1": 0}  # refused by sweeps.map, in its words
 
 
 def test_feasible_set():

@@ -11,27 +11,31 @@ from magswim.design import sweep_magnetizations
 
 @pytest.mark.parametrize("scheduler", ["serial", "processes"])
 def test_design_sweep_on_a_store_equals_the_in_memory_sweep(tmp_path, scheduler):
-    c = np.linspace(0.1, 0.5, 4)
-    ref = sweep_magnetizations(c, c, periods=4, refine=False)
+    # 6 x 9 cells in lockstep tiles of 4 x 4; the chunks asked for (2, 5) are aligned with the
+    # tiles (4, 8: four chunks), so every cell shares its block with the same cells as in the
+    # in-memory sweep and the numbers are the same to rounding
+    c1 = np.linspace(0.1, 0.5, 6)
+    c2 = np.linspace(0.1, 0.6, 9)
+    ref = sweep_magnetizations(c1, c2, periods=4, refine=False)
     seen = []
-    got = sweep_magnetizations(c, c, periods=4, refine=False, store=tmp_path / "d",
-                               scheduler=scheduler, max_workers=2, chunks={"c1": 2, "c2": 4},
+    got = sweep_magnetizations(c1, c2, periods=4, refine=False, store=tmp_path / "d",
+                               scheduler=scheduler, max_workers=2, chunks={"c1": 2, "c2": 5},
                                progress=lambda d, t: seen.append(d))
     np.testing.assert_allclose(got.dx, ref.dx, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(got.residual, ref.residual, rtol=1e-9, atol=1e-15)
-    assert seen[0] == 0 and seen[-1] == 16
+    assert seen[0] == 0 and seen[-1] == 54 and len(seen) == 5
     seen.clear()
-    again = sweep_magnetizations(c, c, periods=4, refine=False, store=tmp_path / "d",
-                                 scheduler="serial", chunks={"c1": 2, "c2": 4},
+    again = sweep_magnetizations(c1, c2, periods=4, refine=False, store=tmp_path / "d",
+                                 scheduler="serial", chunks={"c1": 2, "c2": 5},
                                  progress=lambda d, t: seen.append(d))
-    assert seen == [16]
+    assert seen == [54]
     np.testing.assert_array_equal(again.dx, got.dx)
     # a bad ratio fails before touching the finished store
     with pytest.raises(ValueError, match=r"max_ratio must be >= 1, got 0.9"):
-        sweep_magnetizations(c, c, periods=4, max_ratio=0.9, store=tmp_path / "d")
+        sweep_magnetizations(c1, c2, periods=4, max_ratio=0.9, store=tmp_path / "d")
     np.testing.assert_array_equal(
-        sweep_magnetizations(c, c, periods=4, refine=False, store=tmp_path / "d",
-                             scheduler="serial", chunks={"c1": 2, "c2": 4}).dx, got.dx)
+        sweep_magnetizations(c1, c2, periods=4, refine=False, store=tmp_path / "d",
+                             scheduler="serial", chunks={"c1": 2, "c2": 5}).dx, got.dx)
 
 
 def test_stability_map_through_sweeps(tmp_path):

@@ -21,7 +21,8 @@ sources:
 
 The objective is the *steady* per-cycle displacement along ``X_w``, ``|x(t + T) - x(t)|`` on the
 attracting periodic orbit, estimated in the brute-force sweep by the last of ``periods`` simulated
-periods from ``q(0) = 0`` (one :func:`magswim.simulate.simulate_batch` call over the grid) and
+periods from ``q(0) = 0`` (one :func:`magswim.simulate.simulate_batch` call over the grid, in
+lockstep tiles of 4 x 4 neighbouring cells: :func:`tile_order`, :func:`tile_chunks`) and
 computed exactly (Newton on the stroboscopic map) in the local refinement.
 
 Symmetries: ``(c1, c2) -> (-c1, -c2)`` turns the motion by pi (same ``|x|``), and swapping the
@@ -63,6 +64,9 @@ __all__ = [
     "PAPER_RATIO",
     "paper_choice",
     "paper_fit",
+    "TILE",
+    "tile_chunks",
+    "tile_order",
 ]
 
 TWO_PI = 2.0 * math.pi
@@ -181,25 +185,33 @@ def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
     _check_hydro(hydro, wall_gap)
     if hydro == "sbt":
         return _sbt_cells(c1, c2, shape, periods, rtol, atol, wall_gap)
-    # batches of >= 2 with a writable (B, 4) start keep simulate_batch on one compiled
-    # specialisation (numba specialises on read-only arrays, which a batch of 1 produces)
-    pad = 1 if n == 1 else 0
-    sw = _swimmers(np.append(c1.ravel(), c1.ravel()[:pad]), np.append(c2.ravel(),
-                                                                    c2.ravel()[:pad]), drag_ratio)
     T = TWO_PI
     # the last period on a uniform grid too: the periodic trapezoidal rule of the efficiency
     bounds, grid, save = _cell_grids(periods)
     u = classic(1.0, 1.0)
-    # each cell integrated on its own (not in lockstep blocks), so that a cell's value does not
-    # depend on how a sweep is chunked (a resumed sweep on a store equals the in-memory one)
-    tr = simulate_batch(sw, u, (0.0, periods * T), np.zeros((n + pad, 4)),
-                        method=Dop853(rtol=rtol, atol=atol, lockstep=False), save_at=save)
+    if len(shape) == 2:
+        # a grid: lockstep blocks of whole tiles of neighbouring cells (tile_order), each padded
+        # with copies of its first cell; a cell's value depends on its tile only, so a sweep
+        # chunked along tile boundaries equals the in-memory one (sweep_magnetizations aligns
+        # its chunks)
+        order, first = tile_order(shape)
+        method = Dop853(rtol=rtol, atol=atol, blocks="given")
+    else:
+        # a few cells (refinement, single points): each on its own. Batches of >= 2 with a
+        # writable (B, 4) start keep simulate_batch on one compiled specialisation (numba
+        # specialises on read-only arrays, which a batch of 1 produces)
+        order = np.arange(max(n, 2)) % n
+        first = np.arange(n)
+        method = Dop853(rtol=rtol, atol=atol, lockstep=False)
+    sw = _swimmers(c1.ravel()[order], c2.ravel()[order], drag_ratio)
+    tr = simulate_batch(sw, u, (0.0, periods * T), np.zeros((order.size, 4)), method=method,
+                        save_at=save)
     idx = np.searchsorted(tr.t, bounds)
-    q = tr.q[:n, idx]
+    q = tr.q[first][:, idx]
     last = q[:, -1] - q[:, -2]
     th_step = last[:, 2:]
     res = np.max(np.abs(th_step - TWO_PI * np.round(th_step / TWO_PI)), axis=1)
-    eff = _lighthill(tr.q[:n, np.searchsorted(tr.t, grid)], u(grid), sw[:n] if pad else sw,
+    eff = _lighthill(tr.q[first][:, np.searchsorted(tr.t, grid)], u(grid), sw[first],
                      last[:, :2], T)
     return {
         "dx": last[:, 0].reshape(shape),
@@ -208,6 +220,68 @@ def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
         "first_dx": (q[:, 1, 0] - q[:, 0, 0]).reshape(shape),
         "efficiency": eff.reshape(shape),
     }
+
+
+#: cells per side of a lockstep tile of a 2-D sweep grid (``TILE**2 == Dop853.LANES``)
+TILE = 4
+
+
+def tile_order(shape: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """The batch order of :func:`magnetization_cells`'s lockstep blocks for a 2-D grid of
+    cells of ``shape``: ``TILE x TILE`` tiles from index ``(0, 0)`` (partial tiles at the far
+    edges), each in row-major order and padded to ``Dop853.LANES`` entries with copies of its
+    first cell (a copy leaves its block's steps unchanged).
+
+    Returns
+    -------
+    order : (B,) int64
+        Flat cell index of each batch entry (``B`` a multiple of ``Dop853.LANES``).
+    first : (n,) int64
+        The batch entry that holds each flat cell.
+    """
+    lanes = Dop853.LANES
+    n1, n2 = shape
+    i, j = np.unravel_index(np.arange(n1 * n2), shape)
+    key = np.lexsort((j, i, j // TILE, i // TILE))  # by tile, then row-major inside
+    tile = (i // TILE)[key] * (-(-n2 // TILE)) + (j // TILE)[key]
+    groups = np.split(key, np.flatnonzero(np.diff(tile)) + 1)
+    order = np.full(len(groups) * lanes, -1, dtype=np.int64)
+    first = np.empty(n1 * n2, dtype=np.int64)
+    for k, g in enumerate(groups):
+        order[k * lanes:(k + 1) * lanes] = g[0]
+        order[k * lanes:k * lanes + g.size] = g
+        first[g] = k * lanes + np.arange(g.size)
+    return order, first
+
+
+def tile_chunks(chunks, shape: tuple, max_workers: int | None = None) -> dict:
+    """:func:`magnetization_cells`'s sweep chunks, aligned with its lockstep tiles.
+
+    ``chunks`` as :func:`magswim.sweeps.map` takes it (None, an int, or a mapping
+    ``{"c1": n1, "c2": n2}``) for a grid of ``shape``; every valid size is rounded up to a
+    multiple of :data:`TILE` (an axis left out is one chunk), so that no tile straddles two
+    chunks and a chunked sweep equals the in-memory one cell for cell. None: whole ``c2`` rows,
+    in chunks of about a quarter of the cells per worker. Invalid values are passed on
+    unchanged, for :func:`magswim.sweeps.map` to refuse in its words.
+    """
+    import os
+
+    def up(c):
+        if isinstance(c, bool) or not isinstance(c, int | np.integer) or c < 1:
+            return c
+        return int(TILE * -(-int(c) // TILE))
+
+    n1, n2 = shape
+    if chunks is None:
+        workers = max_workers if isinstance(max_workers, int) and max_workers >= 1 else (
+            os.cpu_count() or 1)
+        rows = max(1, round(n1 / (4 * workers)))
+        return {"c1": up(rows), "c2": n2}
+    if isinstance(chunks, int | np.integer) and not isinstance(chunks, bool):
+        return {"c1": up(chunks), "c2": up(chunks)}
+    if isinstance(chunks, dict):
+        return {k: up(v) for k, v in chunks.items()}
+    return chunks
 
 
 def _cell_grids(periods: int):
@@ -537,7 +611,9 @@ def sweep_magnetizations(
         from .. import sweeps
 
         ds = sweeps.map(magnetization_cells, {"c1": c1, "c2": c2}, static=static, store=store,
-                        scheduler=scheduler, chunks=chunks, max_workers=max_workers,
+                        scheduler=scheduler, chunks=tile_chunks(chunks, (c1.size, c2.size),
+                                                                max_workers),
+                        max_workers=max_workers,
                         progress=progress,
                         outputs={k: "float64" for k in _CELL_OUTPUTS})
         out = {k: np.asarray(ds[k]) for k in _CELL_OUTPUTS}

@@ -321,23 +321,39 @@ class Dop853(ExplicitRK):
         sample's error stays within the tolerance; its result then depends, at the tolerance
         level, on which samples share its block (``max_steps`` then counts the block's steps).
         ``lockstep=False`` integrates every sample on its own.
+    blocks : {"stiffness", "given"}
+        Who forms the lockstep blocks: ``"stiffness"`` (default) sorts the batch by a stiffness
+        proxy and cuts it into blocks of ``LANES``; ``"given"`` takes the batch's own order,
+        samples ``16 k .. 16 k + 15`` sharing a block, so that the caller decides which
+        samples share a block (a sweep's tiles of neighbouring cells: a sample's result then
+        depends on its tile only, not on the rest of the batch). A duplicated sample leaves its
+        block's steps unchanged, so a short group can be padded with copies.
     """
 
     tableau: ClassVar[Tableau] = _DOP853_TABLEAU
 
     lockstep: bool = True
+    blocks: str = "stiffness"
+
+    BLOCKS: ClassVar[tuple[str, ...]] = ("stiffness", "given")
+    LANES: ClassVar[int] = _lanes.LANES
+    """Samples per lockstep block."""
 
     def __post_init__(self):
         super().__post_init__()
         if not isinstance(self.lockstep, bool):
             raise ValueError(f"lockstep must be True or False, got {self.lockstep!r}")
+        require_choice("blocks", self.blocks, self.BLOCKS)
 
     def solve_batch(self, problem, progress=None):
         p = problem
         if not self.lockstep or p.size <= 1:
             return super().solve_batch(p, progress)
         out, stats = p.empty_result()
-        order = _lockstep_order(p.par, p.field_amplitude, p.field_frequency, _lanes.LANES)
+        if self.blocks == "given":
+            order = np.arange(p.size, dtype=np.int64)
+        else:
+            order = _lockstep_order(p.par, p.field_amplitude, p.field_frequency, _lanes.LANES)
         for c0, c1 in _chunks(p.size, _lanes.LANES, progress):
             _lanes.dop853_lanes_batch(order[c0:c1], _lanes.LANES, p.q0, p.stops, p.save,
                                       p.switch, p.par, p.terms, p.shared_field, p.tab_t, p.tab_b,
