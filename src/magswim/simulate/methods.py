@@ -11,8 +11,9 @@ A method is a small frozen object, validated on construction, that integrates a 
 * :class:`RK4` - compiled fixed-step classical Runge-Kutta.
 * :class:`Scipy` - ``scipy.integrate.solve_ivp`` on the compiled right-hand side; user events
   and the stiff methods (``Radau``, ``BDF``, ``LSODA``) for stiff elastic chains.
-* :class:`Radau5` - compiled stiff Radau IIA of order 5 (:mod:`._radau`) with an exact
-  complex-step Jacobian: the method for stiff elastic chains.
+* :class:`Radau5` - compiled stiff Radau IIA of order 5 (:mod:`._radau`) with the exact
+  Jacobian and O(N) Newton solves through the chain's mechanics: the method for stiff elastic
+  chains.
 
 The three compiled methods are one Runge-Kutta core (:mod:`._core`) with three tableaus
 (:mod:`._tableau`).
