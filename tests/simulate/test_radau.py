@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from magswim.fields import classic, constant, switched
+from magswim.fields import classic, constant, harmonic, switched
 from magswim.fields.kernels import eval_field
 from magswim.model import Swimmer, connection
 from magswim.presets import magnetic_filament, paper_swimmer
@@ -394,6 +394,37 @@ def test_a_term_that_ends_with_the_run_is_seen_by_the_last_step():
 
 
 # ------------------------------------------------------------------ batches
+def _rotating(b0, omega):
+    return harmonic(omega, cos=(b0, 0.0), sin=(0.0, b0))
+
+
+@pytest.mark.parametrize("case", ["anti-aligned filament", "paper swimmer, rotating field"])
+def test_the_chain_path_where_magnetic_torques_destabilise_and_on_passive_joints(case):
+    # links that start against a constant field (d tau / d theta > 0: the link terms of the
+    # chain's sweep lower its pivots) and the paper's passive two-link swimmer in a rotating
+    # field; both paths against scipy's Radau at rtol 1e-12, within 100 times rtol
+    if case == "anti-aligned filament":
+        sw = magnetic_filament(12)
+        u = constant(5e-3, 1e-4)
+        q0 = np.pi + 0.01 * np.sin(np.arange(14.0))
+        q0[:2] = 0.0
+        t1 = 1.0
+    else:
+        sw = paper_swimmer()
+        u = _rotating(5e-3, 2 * math.pi)
+        q0 = np.zeros(4)
+        t1 = 2.0
+    ref = simulate(sw, u, (0, t1), q0, method=Scipy("Radau", rtol=1e-12, atol=1e-15),
+                   save_at=[0.0, t1])
+    length = float(sw.lengths.sum())
+    for linear in ("chain", "dense"):
+        r = simulate(sw, u, (0, t1), q0, method=Radau5(rtol=1e-8, atol=1e-11, linear=linear),
+                     save_at=[0.0, t1])
+        assert _chain_error(r.q, ref.q, length) < 1e-6, (linear, _chain_error(r.q, ref.q, length))
+    # large motions: the anti-aligned links turn over, the paper's swimmer follows the rotation
+    assert np.abs(r.q[-1, 2:] - q0[2:]).max() > 1.0
+
+
 def test_a_batch_equals_the_single_runs():
     sws = [magnetic_filament(6, sperm_number=sp, magnetoviscous=mn)
            for sp, mn in ((3.0, 1.0), (4.0, 0.5), (2.0, 2.0))]
