@@ -1138,6 +1138,11 @@ def design_group() -> None:
 @click.option("--wall-gap", type=float, default=None,
               help="With --hydro sbt: a plane wall this far below the swimming plane, in link "
                    "lengths (> 0.05, the links' radius).")
+@click.option("--cargo-radius", type=float, default=None,
+              help="With --hydro sbt: every cell carries a spherical cargo of this radius, in "
+                   "link lengths (0 to 10; at most half of --wall-gap).")
+@click.option("--cargo-end", type=click.Choice(["tail", "head"]), default="tail",
+              show_default=True, help="Where the cargo sits (with --cargo-radius).")
 @click.option("--store", default=None,
               help="zarr store (a folder): resumable, each chunk written once; an interrupted "
                    "sweep resumes from it.")
@@ -1145,8 +1150,8 @@ def design_group() -> None:
               help="Run on Dask: 'local' (LocalCluster) or tcp://HOST:PORT.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False),
               default="magswim-out/design", show_default=True)
-def design_sweep_cmd(n, c_max, max_ratio, periods, objective, hydro, wall_gap, store,
-                     scheduler, out_dir) -> None:
+def design_sweep_cmd(n, c_max, max_ratio, periods, objective, hydro, wall_gap, cargo_radius,
+                     cargo_end, store, scheduler, out_dir) -> None:
     """Brute-force (c1, c2) sweep of the steady per-cycle displacement and the Lighthill
     efficiency under (1, sin wt); the best cell by --objective, refined locally for speed
     (design_sweep.png, design_sweep.json)."""
@@ -1166,6 +1171,14 @@ def design_sweep_cmd(n, c_max, max_ratio, periods, objective, hydro, wall_gap, s
             raise ValueError(f"--wall-gap needs --hydro sbt (with rft at the drag ratio 1/2 a "
                              f"wall only rescales time here), got --hydro {hydro}")
         _number("--wall-gap", wall_gap, gt=0.05, le=1e4)
+    if cargo_radius is not None:
+        if hydro != "sbt":
+            raise ValueError(f"--cargo-radius needs --hydro sbt (the sphere in the links' own "
+                             f"fluid), got --hydro {hydro}")
+        _number("--cargo-radius", cargo_radius, gt=0, le=10)
+        if wall_gap is not None and wall_gap < 2 * cargo_radius:
+            raise ValueError(f"--wall-gap must be >= 2 x --cargo-radius = {2 * cargo_radius:g} "
+                             f"(the sphere well above the wall), got {_show(wall_gap)}")
     if store is not None:
         _check_writable(store, "--store")
     if scheduler is not None and not (scheduler in ("local", "processes", "serial")
@@ -1175,7 +1188,8 @@ def design_sweep_cmd(n, c_max, max_ratio, periods, objective, hydro, wall_gap, s
     outs = _Outputs(out_dir)
     res = _work(lambda progress: sweep_magnetizations(
         grid, grid, max_ratio=mr or None, periods=periods, objective=objective, hydro=hydro,
-        wall_gap=wall_gap, store=store, scheduler=scheduler, progress=progress), "sweep",
+        wall_gap=wall_gap, cargo_radius=cargo_radius, cargo_end=cargo_end, store=store,
+        scheduler=scheduler, progress=progress), "sweep",
         kind="count", unit="cells")
     with outs:
         _savefig(plot_design_heatmap(res), outs.path("design_sweep.png"))

@@ -320,3 +320,95 @@ def test_nonlocal_sweep_above_a_wall():
         sweep_magnetizations([0.1, 0.2], [0.1, 0.2], wall_gap=0.1)
     with pytest.raises(ValueError, match="wall_gap must be > 0.05"):
         steady_displacement(0.1, 0.2, hydro="sbt", wall_gap=0.01)
+
+
+def test_nonlocal_cells_with_a_cargo():
+    """The "sbt" sweep with a spherical cargo (in L_1, interacting with the links): as the
+    sphere shrinks the cells approach the cargo-free ones, the gap closing like the radius
+    squared while the sphere is smaller than the links' radius (0.05 L): touching the link's
+    end it sits in the flow that moves with the link, the relative velocity at its centre ~ a
+    times the shear there, so its force ~ mu a^2 (not Stokes's 6 pi mu a of a free sphere);
+    at the tail (link 2, the strong one) a cargo slows the swimmer, more the larger it is, and
+    reverses it near a = 0.2; at the head (the weak link's free end) a small one speeds it up
+    (extra drag there lowers link 1's effective magneto-viscous number: the ratio c2/c1 goes
+    past the fabrication limit towards the faster unconstrained optimum), a large one slows it.
+    RFT with a Stokes sphere on the same links (another hydrodynamic description, no
+    interaction) shows the same signs. The transient estimate approaches the exact steady state
+    (Newton on the stroboscopic map), and the efficiency is that of analysis.efficiency on a
+    separate simulate run."""
+    from magswim.analysis import efficiency
+    from magswim.design.magnetization import _sbt_swimmers
+    from magswim.fields import classic
+    from magswim.hydro import RFT, Cargo
+    from magswim.simulate import Dop853, simulate
+
+    c1, c2 = np.array([0.25]), np.array([0.5])
+    kw = {"periods": 30, "rtol": 1e-10, "atol": 1e-12, "hydro": "sbt"}
+    free = magnetization_cells(c1, c2, **kw)["dx"][0]
+    dx = {a: magnetization_cells(c1, c2, cargo_radius=a, **kw)["dx"][0]
+          for a in (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)}
+    gaps = [free - dx[a] for a in (0.005, 0.01, 0.02)]
+    assert all(g > 0 for g in gaps)
+    assert 3.2 < gaps[1] / gaps[0] < 5.0 and 3.2 < gaps[2] / gaps[1] < 5.0, gaps  # 2^2
+    assert free > dx[0.02] > dx[0.05] > dx[0.1] > 0 > dx[0.2]
+    head = {a: magnetization_cells(c1, c2, cargo_radius=a, cargo_end="head", **kw)["dx"][0]
+            for a in (0.05, 0.2)}
+    assert head[0.05] > 1.05 * free and 0 < head[0.2] < free
+    sb = _sbt_swimmers(c1, c2)[0]
+    rft = sb.replace(hydrodynamics=RFT(float(sb.xi_t[0]), float(sb.xi_n[0])))
+    T = 2 * np.pi
+
+    def rft_dx(a, end):
+        s = rft if a is None else rft.replace(cargo=Cargo(a, 1.0, end))
+        tr = simulate(s, classic(1.0, 1.0), (0, 30 * T), np.zeros(4),
+                      method=Dop853(rtol=1e-9, atol=1e-12), save_at=[29 * T, 30 * T])
+        return tr.q[-1, 0] - tr.q[-2, 0]
+
+    r_free = rft_dx(None, "tail")
+    assert r_free > rft_dx(0.1, "tail") > 0 > rft_dx(0.2, "tail")
+    assert rft_dx(0.05, "head") > 1.05 * r_free and 0 < rft_dx(0.2, "head") < r_free
+    cells = magnetization_cells(c1, c2, cargo_radius=0.1, **kw)
+    exact = steady_displacement(c1, c2, hydro="sbt", cargo_radius=0.1)
+    np.testing.assert_allclose(cells["dx"], exact[:, 0], rtol=1e-4)
+    sw = _sbt_swimmers(c1, c2, cargo_radius=0.1)[0]
+    assert sw.cargo is not None and sw.cargo.radius == 0.1 and sw.cargo.end == "tail"
+    tr = simulate(sw, classic(1.0, 1.0), (0, 30 * 2 * np.pi), np.zeros(4),
+                  method=Dop853(rtol=1e-11, atol=1e-13))
+    assert cells["efficiency"][0] == pytest.approx(efficiency(tr).lighthill_efficiency,
+                                                   rel=1e-6)
+    # refused in one line, before any work
+    for kwargs, words in (({"cargo_radius": 0.1}, "cargo_radius is for hydro='sbt'"),
+                          ({"hydro": "sbt", "cargo_radius": 0.0}, "cargo_radius must be > 0"),
+                          ({"hydro": "sbt", "cargo_radius": 11.0}, "cargo_radius must be"),
+                          ({"hydro": "sbt", "cargo_radius": 0.1, "cargo_end": "middle"},
+                           "cargo_end must be one of"),
+                          ({"hydro": "sbt", "cargo_radius": 0.1, "wall_gap": 0.15},
+                           "wall_gap must be >= 2 cargo_radius = 0.2")):
+        with pytest.raises(ValueError, match=words):
+            sweep_magnetizations([0.1, 0.2], [0.1, 0.2], **kwargs)
+
+
+def test_cli_design_sweep_with_a_cargo(tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from magswim.cli import main
+
+    r = CliRunner().invoke(main, ["design", "sweep", "--n", "3", "--periods", "5", "--hydro",
+                                  "sbt", "--cargo-radius", "0.1", "--cargo-end", "head",
+                                  "--out", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    d = json.loads((tmp_path / "design_sweep.json").read_text())
+    g = np.linspace(0.02, 1.0, 3)
+    want = sweep_magnetizations(g, g, periods=5, hydro="sbt", cargo_radius=0.1,
+                                cargo_end="head")
+    np.testing.assert_allclose(d["dx"], want.dx, rtol=1e-12)
+    assert d["info"]["cargo_radius_L"] == 0.1 and d["info"]["cargo_end"] == "head"
+    for args, words in ((["--cargo-radius", "0.1"], "--cargo-radius needs --hydro sbt"),
+                        (["--hydro", "sbt", "--cargo-radius", "0"], "--cargo-radius must be"),
+                        (["--hydro", "sbt", "--cargo-radius", "0.1", "--wall-gap", "0.15"],
+                         "--wall-gap must be >= 2 x --cargo-radius = 0.2")):
+        bad = CliRunner().invoke(main, ["design", "sweep", *args, "--out", str(tmp_path / "x")])
+        assert bad.exit_code == 2 and words in bad.output, bad.output
+        assert not (tmp_path / "x").exists()

@@ -64,6 +64,7 @@ __all__ = [
     "PAPER_RATIO",
     "paper_choice",
     "paper_fit",
+    "CARGO_RADIUS_MAX",
     "TILE",
     "tile_chunks",
     "tile_order",
@@ -105,6 +106,8 @@ def __getattr__(name: str):
 #: :data:`SBT_ASPECT_RATIO`; ``c_i`` then refers to the links' free-space slender-body normal
 #: drag ``4 pi mu / (ln(L/a) + 1/2)``).
 HYDRO_MODELS = ("rft", "sbt")
+#: the largest cargo radius of the ``"sbt"`` sweep [L_1]
+CARGO_RADIUS_MAX = 10.0
 #: ``L / a`` of the links in the ``"sbt"`` sweep: the paper's swimmer's (5 mm / 0.25 mm).
 SBT_ASPECT_RATIO = 20.0
 
@@ -114,19 +117,24 @@ def _swimmers(c1, c2, drag_ratio: float) -> Swimmer:
     return Swimmer.from_groups(magnetoviscous_t=c, drag_ratio=drag_ratio)
 
 
-def _sbt_swimmers(c1, c2, wall_gap: float | None = None) -> list[Swimmer]:
-    """One nonlocal swimmer per cell (they share one two-link table: same links and model),
-    in the units of :func:`_swimmers` (``L_1 = 1``, ``mu = 1``, ``B0 = omega = 1``), above a
-    wall ``wall_gap`` [L_1] below the swimming plane if given (``c_i`` still in units of the
-    free-space slender-body drag)."""
-    from ..hydro import SlenderBody, Wall, slender_body_coefficients
+def _sbt_swimmers(c1, c2, wall_gap: float | None = None, cargo_radius: float | None = None,
+                  cargo_end: str = "tail") -> list[Swimmer]:
+    """One nonlocal swimmer per cell (they share one two-link table: same links, model and
+    cargo), in the units of :func:`_swimmers` (``L_1 = 1``, ``mu = 1``, ``B0 = omega = 1``),
+    above a wall ``wall_gap`` [L_1] below the swimming plane if given (``c_i`` still in units of
+    the free-space slender-body drag), carrying an unmagnetised sphere of ``cargo_radius``
+    [L_1] at ``cargo_end`` if given (:class:`magswim.hydro.Cargo`, touching the end link,
+    interacting with the links and the wall)."""
+    from ..hydro import Cargo, SlenderBody, Wall, slender_body_coefficients
 
     model = SlenderBody(1.0, 1.0 / SBT_ASPECT_RATIO,
                         wall=None if wall_gap is None else Wall(wall_gap))
+    cargo = None if cargo_radius is None else Cargo(float(cargo_radius), 1.0, cargo_end)
     xi_n = float(slender_body_coefficients(1.0, SBT_ASPECT_RATIO)[1])
-    return [Swimmer.from_groups(magnetoviscous_t=[a, b], xi_n=xi_n).replace(hydrodynamics=model)
-            for a, b in zip(np.asarray(c1, float).reshape(-1), np.asarray(c2, float).reshape(-1),
-                            strict=True)]
+    return [Swimmer.from_groups(magnetoviscous_t=[a, b], xi_n=xi_n).replace(
+        hydrodynamics=model, cargo=cargo)
+        for a, b in zip(np.asarray(c1, float).reshape(-1), np.asarray(c2, float).reshape(-1),
+                        strict=True)]
 
 
 def _check_axis(name: str, v) -> np.ndarray:
@@ -160,12 +168,14 @@ def feasible(c1, c2, max_ratio: float | None) -> np.ndarray:
 
 def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
                         rtol: float = 1e-6, atol: float = 1e-9, hydro: str = "rft",
-                        wall_gap: float | None = None) -> dict:
+                        wall_gap: float | None = None, cargo_radius: float | None = None,
+                        cargo_end: str = "tail") -> dict:
     """Transient per-cycle displacement for arrays ``c1, c2`` of any (equal) shape.
 
     One ``simulate_batch`` call from ``q(0) = 0`` (``hydro="rft"``), or one ``simulate`` per
     cell through the shared two-link table (``hydro="sbt"``, :data:`HYDRO_MODELS`;
-    ``drag_ratio`` is then unused, and ``wall_gap`` [L_1] puts a wall below the plane); also
+    ``drag_ratio`` is then unused, ``wall_gap`` [L_1] puts a wall below the plane and
+    ``cargo_radius`` [L_1] a spherical cargo at ``cargo_end``, ``"tail"`` or ``"head"``); also
     the sweep cell function of
     :func:`sweep_magnetizations` (module-level, so picklable for :func:`magswim.sweeps.map`).
 
@@ -182,9 +192,9 @@ def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
     shape = np.broadcast_shapes(c1.shape, c2.shape)
     c1, c2 = np.broadcast_to(c1, shape), np.broadcast_to(c2, shape)
     n = int(np.prod(shape))
-    _check_hydro(hydro, wall_gap)
+    _check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
     if hydro == "sbt":
-        return _sbt_cells(c1, c2, shape, periods, rtol, atol, wall_gap)
+        return _sbt_cells(c1, c2, shape, periods, rtol, atol, wall_gap, cargo_radius, cargo_end)
     T = TWO_PI
     # the last period on a uniform grid too: the periodic trapezoidal rule of the efficiency
     bounds, grid, save = _cell_grids(periods)
@@ -293,17 +303,29 @@ def _cell_grids(periods: int):
     return bounds, grid, np.union1d(bounds, grid)
 
 
-def _check_hydro(hydro: str, wall_gap) -> None:
+def _check_hydro(hydro: str, wall_gap, cargo_radius=None, cargo_end: str = "tail") -> None:
     require_choice("hydro", hydro, HYDRO_MODELS)
     if wall_gap is not None:
         if hydro != "sbt":
             raise ValueError(f"wall_gap is for hydro='sbt' (with RFT at a fixed drag ratio a "
                              f"wall only rescales time in these units), got hydro={hydro!r}")
         require_range("wall_gap", wall_gap, gt=1.0 / SBT_ASPECT_RATIO, finite=True)
+    require_choice("cargo_end", cargo_end, ("tail", "head"))
+    if cargo_radius is not None:
+        if hydro != "sbt":
+            raise ValueError(f"cargo_radius is for hydro='sbt' (the sphere in the links' own "
+                             f"fluid; the RFT sweep's units carry no viscosity to size it by), "
+                             f"got hydro={hydro!r}")
+        a = float(require_range("cargo_radius", cargo_radius, gt=0.0, le=CARGO_RADIUS_MAX,
+                                finite=True))
+        if wall_gap is not None and float(wall_gap) < 2.0 * a:
+            raise ValueError(f"wall_gap must be >= 2 cargo_radius = {2.0 * a:g} L_1 (the "
+                             f"sphere well above the wall), got {float(wall_gap):g}")
 
 
 def _sbt_cells(c1, c2, shape, periods: int, rtol: float, atol: float,
-               wall_gap: float | None = None) -> dict:
+               wall_gap: float | None = None, cargo_radius: float | None = None,
+               cargo_end: str = "tail") -> dict:
     """:func:`magnetization_cells` of nonlocal swimmers: each cell simulated on its own (the
     same value whatever the chunking)."""
     from ..simulate import simulate
@@ -312,7 +334,7 @@ def _sbt_cells(c1, c2, shape, periods: int, rtol: float, atol: float,
     u = classic(1.0, 1.0)
     m = Dop853(rtol=rtol, atol=atol)
     out = {k: np.empty(c1.size) for k in _CELL_OUTPUTS}
-    for k, sw in enumerate(_sbt_swimmers(c1, c2, wall_gap)):
+    for k, sw in enumerate(_sbt_swimmers(c1, c2, wall_gap, cargo_radius, cargo_end)):
         tr = simulate(sw, u, (0.0, periods * TWO_PI), np.zeros(4), method=m, save_at=save)
         q = tr.q[np.searchsorted(tr.t, bounds)]
         last = q[-1] - q[-2]
@@ -352,20 +374,21 @@ def _lighthill(q, u, sw: Swimmer, disp, T: float) -> np.ndarray:
 
 def steady_displacement(c1, c2, *, drag_ratio: float = 0.5, transient_periods: int = 60,
                         tol: float = 1e-10, hydro: str = "rft",
-                        wall_gap: float | None = None) -> np.ndarray:
+                        wall_gap: float | None = None, cargo_radius: float | None = None,
+                        cargo_end: str = "tail") -> np.ndarray:
     """Exact steady per-cycle displacement ``(..., 2)`` [L_1] on the periodic orbit (Newton on
     the stroboscopic map), for arrays ``c1, c2``; NaN where no orbit converged. ``hydro``: as
     :func:`magnetization_cells`."""
     c1 = np.asarray(c1, float)
     c2 = np.asarray(c2, float)
     shape = np.broadcast_shapes(c1.shape, c2.shape)
-    _check_hydro(hydro, wall_gap)
+    _check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
     kw = {"transient_periods": transient_periods, "tol": tol, "harmonics": False,
           "rtol": 1e-10, "atol": 1e-12}
     if hydro == "sbt":
         rs = [floquet_batch(sw, classic(1.0, 1.0), **kw)
               for sw in _sbt_swimmers(np.broadcast_to(c1, shape), np.broadcast_to(c2, shape),
-                                      wall_gap)]
+                                      wall_gap, cargo_radius, cargo_end)]
         d = np.stack([np.where(r.converged[0], r.displacement[0], np.nan) for r in rs])
         return d.reshape(*shape, 2)
     sw = _swimmers(np.broadcast_to(c1, shape), np.broadcast_to(c2, shape), drag_ratio)
@@ -494,9 +517,12 @@ def refine_optimum(
     drag_ratio: float = 0.5,
     hydro: str = "rft",
     wall_gap: float | None = None,
+    cargo_radius: float | None = None,
+    cargo_end: str = "tail",
 ) -> Optimum:
     """Maximise the exact steady ``|dx|`` from a start ``(c1, c2)`` (``scipy.optimize``, SLSQP,
-    with the linear ratio constraints ``c2 <= r c1`` and ``c1 <= r c2``).
+    with the linear ratio constraints ``c2 <= r c1`` and ``c1 <= r c2``). ``hydro``,
+    ``wall_gap``, ``cargo_radius``, ``cargo_end``: as :func:`magnetization_cells`.
 
     Works in ``log c`` (the response spans decades); positive ``c`` only (use the symmetries in
     the module docstring for other signs).
@@ -513,7 +539,8 @@ def refine_optimum(
     def f(z):
         count[0] += 1
         d = steady_displacement(math.exp(z[0]), math.exp(z[1]), drag_ratio=drag_ratio,
-                                hydro=hydro, wall_gap=wall_gap)
+                                hydro=hydro, wall_gap=wall_gap, cargo_radius=cargo_radius,
+                                cargo_end=cargo_end)
         v = abs(float(d[0]))
         return -v if math.isfinite(v) else 0.0
 
@@ -527,7 +554,8 @@ def refine_optimum(
                    options={"ftol": 1e-10, "eps": 1e-5, "maxiter": 100})
     x1, x2 = (float(v) for v in np.exp(sol.x))
     d = float(steady_displacement(x1, x2, drag_ratio=drag_ratio, hydro=hydro,
-                                  wall_gap=wall_gap)[0])
+                                  wall_gap=wall_gap, cargo_radius=cargo_radius,
+                                  cargo_end=cargo_end)[0])
     ratio = x2 / x1
     active = r is not None and (abs(math.log(ratio)) >= math.log(r) - 1e-6)
     return Optimum(x1, x2, d, ratio, bool(active), bool(sol.success), str(sol.message),
@@ -545,6 +573,8 @@ def sweep_magnetizations(
     objective: str = "speed",
     hydro: str = "rft",
     wall_gap: float | None = None,
+    cargo_radius: float | None = None,
+    cargo_end: str = "tail",
     rtol: float = 1e-6,
     atol: float = 1e-9,
     store=None,
@@ -579,6 +609,13 @@ def sweep_magnetizations(
     wall_gap : float, optional
         A wall this far below the swimming plane [L_1] (``hydro="sbt"`` only; > the links'
         radius ``1 / SBT_ASPECT_RATIO``).
+    cargo_radius : float, optional
+        Every cell carries an unmagnetised spherical cargo of this radius [L_1] (``hydro="sbt"``
+        only; in ``(0, CARGO_RADIUS_MAX]``, and at most half of ``wall_gap``), touching the end
+        link at ``cargo_end`` and interacting with the links and the wall
+        (:class:`magswim.hydro.Cargo`; one shared table, built once, about 0.3 s).
+    cargo_end : {"tail", "head"}
+        Beyond link 2 (``"tail"``) or before link 1 (``"head"``).
     rtol, atol : float
         Integrator tolerances of the sweep.
     store, scheduler, chunks, max_workers, progress
@@ -594,7 +631,7 @@ def sweep_magnetizations(
     c2 = np.linspace(0.02, 1.0, 50) if c2 is None else _check_axis("c2", c2)
     r = _check_ratio(max_ratio)
     require_choice("objective", objective, ("speed", "efficiency"))
-    _check_hydro(hydro, wall_gap)
+    _check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
     require_int("periods", periods, ge=2)
     require_range("drag_ratio", drag_ratio, gt=0.0)
     require_range("rtol", rtol, gt=0.0, lt=1.0)
@@ -607,6 +644,9 @@ def sweep_magnetizations(
     static = {"drag_ratio": float(drag_ratio), "periods": int(periods), "rtol": float(rtol),
               "atol": float(atol), "hydro": hydro,
               "wall_gap": None if wall_gap is None else float(wall_gap)}
+    if cargo_radius is not None:  # (only then: stores of sweeps without a cargo stay valid)
+        static.update(cargo_radius=float(cargo_radius), cargo_end=cargo_end)
+    nonlocal_kw = {"wall_gap": wall_gap, "cargo_radius": cargo_radius, "cargo_end": cargo_end}
     if store is not None or scheduler is not None:
         from .. import sweeps
 
@@ -644,16 +684,18 @@ def sweep_magnetizations(
         lo = max(1e-3, 0.5 * min(c1[c1 > 0].min(), c2[c2 > 0].min()))
         hi = 2.0 * max(c1.max(), c2.max())
         opt = refine_optimum(bc1, bc2, max_ratio=r, bounds=((lo, hi), (lo, hi)),
-                             drag_ratio=drag_ratio, hydro=hydro, wall_gap=wall_gap)
+                             drag_ratio=drag_ratio, hydro=hydro, **nonlocal_kw)
     pc1, pc2 = paper_choice()
     pd = float(steady_displacement(pc1, pc2, drag_ratio=drag_ratio, hydro=hydro,
-                                   wall_gap=wall_gap)[0])
+                                   **nonlocal_kw)[0])
     return MagnetizationSweep(
         c1=c1, c2=c2, dx=out["dx"], dy=out["dy"], residual=out["residual"],
         first_dx=out["first_dx"], feasible=feas, max_ratio=r, best_grid=best, optimum=opt,
         paper={"c1": pc1, "c2": pc2, "dx": pd}, periods=int(periods),
         drag_ratio=float(drag_ratio),
         info={"rtol": rtol, "atol": atol, "wall_gap_L": None if wall_gap is None
-              else float(wall_gap)},
+              else float(wall_gap), "cargo_radius_L": None if cargo_radius is None
+              else float(cargo_radius), "cargo_end": None if cargo_radius is None
+              else cargo_end},
         efficiency=out["efficiency"], objective=objective, hydro=hydro,
     )
