@@ -914,24 +914,37 @@ def _paper_setup(mn, ratio, b0_mT, freq_Hz, hydro="rft", wall_gap_mm=None,
     """The paper's swimmer and field from the shared options; ``--hydro``, ``--wall-gap-mm``
     and ``--cargo-radius-mm`` give it the model and cargo the ``[swimmer]`` config keys of the
     same names would (:meth:`magswim.config.SwimmerConfig.with_hydrodynamics`)."""
-    from .config import SwimmerConfig
     from .fields import classic
-    from .presets import PAPER, paper_swimmer
+    from .presets import paper_swimmer
 
     _number("--mn", mn, gt=0)
     _number("--ratio", ratio, ge=0)
     _number("--b0-mt", b0_mT, **_B0_RANGE)
     _number("--freq-hz", freq_Hz, **_FREQ_RANGE)
+    _check_model_opts(wall_gap_mm, cargo_radius_mm)
+    _mn_warning(mn, b0_mT, freq_Hz)
+    w = 2 * math.pi * freq_Hz
+    sw = paper_swimmer(magnetoviscous=mn, magnetization_ratio=ratio, b0=b0_mT * 1e-3, omega=w)
+    return _with_model(sw, hydro, wall_gap_mm, cargo_radius_mm), classic(b0_mT * 1e-3, w)
+
+
+def _check_model_opts(wall_gap_mm, cargo_radius_mm) -> None:
     if wall_gap_mm is not None:
         _number("--wall-gap-mm", wall_gap_mm, gt=0, le=1e4)
     if cargo_radius_mm is not None:
         _number("--cargo-radius-mm", cargo_radius_mm, gt=0, le=100)
-    _mn_warning(mn, b0_mT, freq_Hz)
-    w = 2 * math.pi * freq_Hz
-    sw = paper_swimmer(magnetoviscous=mn, magnetization_ratio=ratio, b0=b0_mT * 1e-3, omega=w)
+
+
+def _with_model(sw, hydro="rft", wall_gap_mm=None, cargo_radius_mm=None):
+    """``sw`` (links of the paper's radius) with the model and cargo of :func:`_model_opts`, as
+    the ``[swimmer]`` config keys of the same names would give it
+    (:meth:`magswim.config.SwimmerConfig.with_hydrodynamics`)."""
+    from .config import SwimmerConfig
+    from .presets import PAPER
+
     sec = SwimmerConfig(hydrodynamics=hydro, wall_gap_mm=wall_gap_mm,
                         cargo_radius_mm=cargo_radius_mm)
-    return sec.with_hydrodynamics(sw, PAPER.link_radius), classic(b0_mT * 1e-3, w)
+    return sec.with_hydrodynamics(sw, PAPER.link_radius)
 
 
 @main.command("stability", context_settings=CONTEXT)
@@ -1435,16 +1448,26 @@ def plan_path_cli(waypoints, corner_radius, out_dir, animate_path, export_rate, 
 @click.option("--compare", is_flag=True, help="Run both and report the two errors.")
 @click.option("--side", type=LENGTH, default="5mm", show_default=True,
               help="Side of the square reference.")
+@_model_opts
 @click.option("--out", "out_dir", type=click.Path(file_okay=False),
               default="magswim-out/track", show_default=True)
-def track_cmd(closed_loop, compare, side, out_dir) -> None:
+def track_cmd(closed_loop, compare, side, hydro, wall_gap_mm, cargo_radius_mm, out_dir) -> None:
     """Follow a square with a swimmer whose magnetisation, drag and field calibration differ
-    from the planner's model, under drift, noise and latency (track.png, track.json)."""
-    from .planning import track
+    from the planner's model, under drift, noise and latency (track.png, track.json).
+    --hydro, --wall-gap-mm and --cargo-radius-mm give that swimmer (the plant, not the
+    planner, which keeps the paper's RFT model) the hydrodynamics and cargo."""
+    from .planning import Plant, track
     from .plotting.planning import plot_tracking
 
+    _check_model_opts(wall_gap_mm, cargo_radius_mm)
+    base = Plant.mismatched()
+    sw = _with_model(base.swimmer, hydro, wall_gap_mm, cargo_radius_mm)
+    plant = base if sw is base.swimmer else Plant.mismatched(
+        swimmer=sw, description=f"{base.description}; the swimmer's hydrodynamics: "
+                                f"{sw.describe_hydrodynamics()}")
     outs = _Outputs(out_dir)
-    res = _work(lambda p: track(closed_loop=closed_loop, compare=compare, side=side), "tracking")
+    res = _work(lambda p: track(closed_loop=closed_loop, compare=compare, side=side,
+                                plant=plant), "tracking")
     d = res.to_dict()
     with outs:
         _savefig(plot_tracking(res), outs.path("track.png"))

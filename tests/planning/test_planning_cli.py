@@ -47,3 +47,31 @@ def test_other_plans_and_track(tmp_path):
 def test_bad_plans(tmp_path, args, msg):
     r = CliRunner().invoke(main, [*args, "--out", str(tmp_path)])
     assert r.exit_code == 2 and msg in r.output, r.output
+
+
+def test_track_on_a_plant_with_nonlocal_hydrodynamics(tmp_path):
+    # the plant (not the planner, which keeps the paper's RFT model) above a wall with slender-
+    # body hydrodynamics: the numbers are the Python API's on the same plant, and the feedback
+    # still beats the open-loop plan
+    from magswim.config import SwimmerConfig
+    from magswim.planning import Plant, track
+    from magswim.presets import PAPER
+
+    r = CliRunner().invoke(main, ["track", "--compare", "--hydro", "sbt", "--wall-gap-mm",
+                                  "0.5", "--out", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    d = json.loads((tmp_path / "track.json").read_text())
+    base = Plant.mismatched()
+    sw = SwimmerConfig(hydrodynamics="sbt", wall_gap_mm=0.5).with_hydrodynamics(
+        base.swimmer, PAPER.link_radius)
+    want = track(compare=True, plant=Plant.mismatched(swimmer=sw)).to_dict()
+    for k in ("open_loop", "closed_loop"):
+        assert d[k]["metrics"]["max_cross_track_m"] == pytest.approx(
+            want[k]["metrics"]["max_cross_track_m"], rel=1e-9)
+    assert (d["closed_loop"]["metrics"]["rms_cross_track_m"]
+            < 0.5 * d["open_loop"]["metrics"]["rms_cross_track_m"])
+    assert "SlenderBody" in json.dumps(d)
+    bad = CliRunner().invoke(main, ["track", "--hydro", "sbt", "--wall-gap-mm", "-1", "--out",
+                                    str(tmp_path / "x")])
+    assert bad.exit_code == 2 and "--wall-gap-mm must be" in bad.output, bad.output
+    assert not (tmp_path / "x").exists()
