@@ -127,7 +127,8 @@ def test_analysis_commands_take_the_model_and_equal_the_python_api(tmp_path):
     r = CliRunner().invoke(main, ["response", "--cargo-radius-mm", "0.3", "--n", "3",
                                   "--out", str(tmp_path / "r")])
     assert r.exit_code == 0, r.output
-    for args, words in ((["stability", "--hydro", "sbt", "--scan", "mn"], "--scan mn scans RFT"),
+    for args, words in ((["stability", "--hydro", "sbt", "--wall-gap-mm", "nan", "--scan", "mn"],
+                         "--wall-gap-mm must be"),
                         (["basins", "--cargo-radius-mm", "-1"], "--cargo-radius-mm must be"),
                         (["response", "--wall-gap-mm", "0"], "--wall-gap-mm must be")):
         b = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "x")])
@@ -154,3 +155,36 @@ def test_plan_takes_the_model_and_equals_the_python_api(tmp_path):
                                     "--out", str(tmp_path / "x")])
     assert bad.exit_code == 2 and "--cargo-radius-mm must be" in bad.output
     assert not (tmp_path / "x").exists()
+
+
+def _radius(scan: dict) -> np.ndarray:
+    res = scan["result"]
+    mu = np.asarray(res["multipliers_real"]) + 1j * np.asarray(res["multipliers_imag"])
+    return np.abs(mu).max(axis=1)
+
+
+def test_stability_scans_over_groups_with_a_model(tmp_path):
+    """--scan mn|ratio with a model or a cargo: the paper's swimmer at each value in SI, with
+    its model. With a vanishing cargo (1e-12 m, the model's way) the ratio scan is the
+    dimensionless RFT batch's (another route: groups, compiled, batched); with slender-body
+    hydrodynamics the multipliers differ from RFT's and the scan still finds a stable band."""
+    from magswim.analysis import scan_magnetization_ratio, scan_magnetoviscous
+
+    r = CliRunner().invoke(main, ["stability", "--cargo-radius-mm", "1e-9", "--scan", "ratio",
+                                  "--out", str(tmp_path / "c")])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "c" / "scan_ratio.png").exists()
+    got = json.loads((tmp_path / "c" / "stability.json").read_text())["scan"]
+    want = scan_magnetization_ratio(np.linspace(0.0, 4.0, 25), magnetoviscous=0.1)
+    np.testing.assert_allclose(got["values"], want.values, rtol=0, atol=0)
+    np.testing.assert_allclose(_radius(got), np.abs(want.result.multipliers).max(axis=1),
+                               rtol=1e-6, atol=1e-9)
+    r = CliRunner().invoke(main, ["stability", "--hydro", "sbt", "--scan", "mn", "--out",
+                                  str(tmp_path / "s")])
+    assert r.exit_code == 0, r.output
+    sbt = json.loads((tmp_path / "s" / "stability.json").read_text())["scan"]
+    rft = scan_magnetoviscous(np.geomspace(0.02, 2.0, 25), magnetization_ratio=2.0)
+    mu_sbt = _radius(sbt)
+    mu_rft = np.abs(rft.result.multipliers).max(axis=1)
+    assert np.all(np.isfinite(mu_sbt)) and np.any(mu_sbt < 0.5)
+    assert np.abs(mu_sbt - mu_rft).max() > 1e-2  # the links' interaction shows

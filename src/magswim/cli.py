@@ -965,22 +965,36 @@ def stability_cmd(mn, ratio, b0_mT, freq_Hz, hydro, wall_gap_mm, cargo_radius_mm
     from .plotting.analysis import plot_stability_scan
 
     sw, u = _paper_setup(mn, ratio, b0_mT, freq_Hz, hydro, wall_gap_mm, cargo_radius_mm)
-    if scan in ("mn", "ratio") and not sw.is_local:
-        raise ValueError(f"--scan {scan} scans RFT swimmers built from dimensionless groups; "
-                         f"with --hydro {hydro}, --wall-gap-mm or --cargo-radius-mm use --scan "
-                         "freq or none")
     outs = _Outputs(out_dir)
+
+    def family(mns, ratios):
+        # the paper's swimmer at each (Mn_1, c2/c1) with the model and cargo, in SI at the
+        # command's field (a model has its own scales: no dimensionless batch for it)
+        from .presets import paper_swimmer
+
+        w = 2 * math.pi * freq_Hz
+        a_s, r_s = np.broadcast_arrays(np.asarray(mns, float), np.asarray(ratios, float))
+        return [_with_model(paper_swimmer(magnetoviscous=float(a), magnetization_ratio=float(r),
+                                          b0=b0_mT * 1e-3, omega=w),
+                            hydro, wall_gap_mm, cargo_radius_mm)
+                for a, r in zip(a_s, r_s, strict=True)]
 
     def compute(progress):
         data = {"floquet": analysis.floquet(sw, u).to_dict()}
         if (mn, ratio, b0_mT, freq_Hz) == (0.1, 2.0, 3.0, 1.0) and sw.is_local:
             data["paper"] = analysis.compare_with_paper()
         sc = None
-        if scan == "mn":
+        if scan == "mn" and sw.is_local:
             sc = analysis.scan_magnetoviscous(np.geomspace(0.02, 2.0, 25),
                                               magnetization_ratio=ratio)
-        elif scan == "ratio":
+        elif scan == "mn":
+            sc = analysis.stability_scan("magnetoviscous", np.geomspace(0.02, 2.0, 25),
+                                         lambda v: (family(v, ratio), u), units="-")
+        elif scan == "ratio" and sw.is_local:
             sc = analysis.scan_magnetization_ratio(np.linspace(0.0, 4.0, 25), magnetoviscous=mn)
+        elif scan == "ratio":
+            sc = analysis.stability_scan("magnetization_ratio", np.linspace(0.0, 4.0, 25),
+                                         lambda v: (family(mn, v), u), units="-")
         elif scan == "freq":
             sc = analysis.scan_frequency(sw, 2 * np.pi * np.geomspace(0.1, 10, 25),
                                          b0=b0_mT * 1e-3)

@@ -38,6 +38,7 @@ parallel code; :func:`floquet` is the single-point front end.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -494,7 +495,7 @@ def stroboscopic_map(
 
 # ---------------------------------------------------------------------------- Newton
 def floquet_batch(
-    swimmers: Swimmer,
+    swimmers: Swimmer | Sequence[Swimmer],
     fields: FieldProgram | list[FieldProgram],
     theta_guess=None,
     *,
@@ -516,8 +517,10 @@ def floquet_batch(
 
     Parameters
     ----------
-    swimmers : Swimmer
-        Single or ``batch_shape (B,)``.
+    swimmers : Swimmer or sequence of single Swimmers
+        Single or ``batch_shape (B,)``; or a list of B single swimmers of one ``n_links``
+        (stacked when all are local; else, for swimmers with a hydrodynamic model or a cargo,
+        which do not batch, each pair is solved in turn).
     fields : FieldProgram or list of B
     theta_guess : (N,) or (B, N) array [rad], optional
         Start of the transient (default all zeros: links along ``X_w``).
@@ -558,7 +561,11 @@ def floquet_batch(
     require_range("max_step", max_step, gt=0.0)
     require_range("transient_tol", transient_tol, gt=0.0)
     require_int("transient_block", transient_block, ge=1)
-    if isinstance(swimmers, Swimmer) and not swimmers.is_local:
+    if not isinstance(swimmers, Swimmer):
+        swimmers = _swimmer_list(swimmers)
+        if all(s.is_local for s in swimmers):
+            swimmers = Swimmer.stack(swimmers) if len(swimmers) > 1 else swimmers[0]
+    if not isinstance(swimmers, Swimmer) or not swimmers.is_local:
         return _floquet_batch_model_way(
             swimmers, fields, theta_guess, t0=t0, period=period, winding=winding,
             transient_periods=transient_periods, tol=tol, max_iter=max_iter, max_step=max_step,
@@ -725,26 +732,48 @@ def floquet(
 FD_STEP = 1e-6
 
 
-def _floquet_batch_model_way(swimmer: Swimmer, fields, theta_guess, *, t0, period, winding,
+def _swimmer_list(swimmers) -> list[Swimmer]:
+    """A sequence of single swimmers of one ``n_links``, checked."""
+    try:
+        out = list(swimmers)
+    except TypeError:
+        raise ValueError(f"swimmers must be a Swimmer or a sequence of them, got "
+                         f"{type(swimmers).__name__}") from None
+    if not out:
+        raise ValueError("swimmers must not be an empty sequence")
+    for i, s in enumerate(out):
+        if not isinstance(s, Swimmer) or s.batch_shape:
+            raise ValueError(f"swimmers[{i}] must be a single Swimmer (batch_shape ()), got "
+                             f"{type(s).__name__ if not isinstance(s, Swimmer) else s.batch_shape}")
+    n = {s.n_links for s in out}
+    if len(n) > 1:
+        raise ValueError(f"swimmers must have one number of links, got {sorted(n)}")
+    return out
+
+
+def _floquet_batch_model_way(swimmers, fields, theta_guess, *, t0, period, winding,
                              **kwargs) -> FloquetBatch:
-    """:func:`floquet_batch` of a swimmer that goes the model's way (a nonlocal model or a
-    cargo; single by construction): :func:`_floquet_nonlocal` for each (field, guess, period,
-    winding) sample, stacked."""
+    """:func:`floquet_batch` of swimmers that go the model's way (a nonlocal model or a cargo;
+    single by construction, one or a list): :func:`_floquet_nonlocal` for each (swimmer, field,
+    guess, period, winding) sample, stacked."""
+    slist = [swimmers] if isinstance(swimmers, Swimmer) else list(swimmers)
     flist = [fields] if isinstance(fields, FieldProgram) else list(fields)
     if not flist or not all(isinstance(f, FieldProgram) for f in flist):
         raise ValueError("fields must be a FieldProgram or a non-empty list of them")
-    n = swimmer.n_links
+    n = slist[0].n_links
     ng = 1 if theta_guess is None or np.ndim(theta_guess) < 2 else np.shape(theta_guess)[0]
-    B = max(len(flist), ng)
-    if len(flist) not in (1, B):
-        raise ValueError(f"batch sizes differ: {len(flist)} fields and {ng} theta guesses")
+    B = max(len(flist), ng, len(slist))
+    if len(flist) not in (1, B) or len(slist) not in (1, B) or ng not in (1, B):
+        raise ValueError(f"batch sizes differ: {len(slist)} swimmers, {len(flist)} fields and "
+                         f"{ng} theta guesses")
     guesses = (np.zeros((B, n)) if theta_guess is None
                else check_theta("theta_guess", theta_guess, n, B))
     periods = [None] * B if period is None else np.broadcast_to(
         np.asarray(period, dtype=float), (B,)).tolist()
     winds = [None] * B if winding is None else np.broadcast_to(
         np.asarray(winding), (B, n)).tolist()
-    res = [_floquet_nonlocal(swimmer, flist[i] if len(flist) > 1 else flist[0], guesses[i],
+    res = [_floquet_nonlocal(slist[i] if len(slist) > 1 else slist[0],
+                             flist[i] if len(flist) > 1 else flist[0], guesses[i],
                              t0=t0, period=periods[i], winding=winds[i], **kwargs)
            for i in range(B)]
 

@@ -246,8 +246,9 @@ def stability_scan(
         Name for the result.
     values : (M,) array, strictly increasing
     build : callable
-        ``build(values) -> (swimmers, fields)``: a swimmer batch of shape ``(M,)`` (or one) and
-        one field (or M).
+        ``build(values) -> (swimmers, fields)``: a swimmer batch of shape ``(M,)`` (or one, or
+        a list of M single swimmers: those with a hydrodynamic model or a cargo, which do not
+        batch) and one field (or M).
     units : str
     expected_winding : (N,) ints, optional
         The 1:1 response's winding (default: :func:`field_winding` of the first field for every
