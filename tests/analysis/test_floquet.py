@@ -366,3 +366,32 @@ def test_floquet_batch_of_swimmers_that_go_the_models_way():
     np.testing.assert_allclose(fd.multipliers.real, var.multipliers.real, rtol=1e-5)
     np.testing.assert_allclose(fd.displacement, var.displacement, rtol=1e-7,
                                atol=1e-12 * PAPER.link_length)
+
+
+def test_floquet_batch_takes_a_list_of_single_swimmers():
+    # local swimmers in a list are stacked (the same numbers as the stacked batch); swimmers
+    # that go the model's way (here a vanishing cargo: RFT to 1e-12 m) are solved in turn and
+    # agree with the compiled batch; bad lists are refused in one line
+    from magswim.analysis import floquet_batch
+    from magswim.hydro import Cargo
+    from magswim.presets import paper_swimmer
+
+    f = classic(3e-3, 2 * np.pi)
+    sws = [paper_swimmer(magnetoviscous=m) for m in (0.05, 0.1, 0.3)]
+    stacked = floquet_batch(Swimmer.stack(sws), f, harmonics=False)
+    listed = floquet_batch(sws, f, harmonics=False)
+    np.testing.assert_array_equal(listed.multipliers, stacked.multipliers)
+    tiny = [s.replace(cargo=Cargo(1e-12, 1e-3, "tail")) for s in sws]
+    assert not tiny[0].is_local
+    model_way = floquet_batch(tiny, f, harmonics=False)
+    np.testing.assert_allclose(np.abs(model_way.multipliers), np.abs(stacked.multipliers),
+                               rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(model_way.displacement, stacked.displacement, rtol=1e-6,
+                               atol=1e-12)  # [m]; dy vanishes (rounding)
+    for bad, words in (([], "must not be an empty"), ([sws[0], 3], r"swimmers\[1\] must be"),
+                       ([Swimmer.stack(sws)], r"swimmers\[0\] must be a single"),
+                       (5, "must be a Swimmer or a sequence")):
+        with pytest.raises(ValueError, match=words):
+            floquet_batch(bad, f)
+    with pytest.raises(ValueError, match="batch sizes differ"):
+        floquet_batch(tiny[:2], [f, f, f], harmonics=False)
