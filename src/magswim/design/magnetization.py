@@ -271,8 +271,8 @@ def tile_chunks(chunks, shape: tuple, max_workers: int | None = None) -> dict:
     ``{"c1": n1, "c2": n2}``) for a grid of ``shape``; every valid size is rounded up to a
     multiple of :data:`TILE` (an axis left out is one chunk), so that no tile straddles two
     chunks and a chunked sweep equals the in-memory one cell for cell. None: whole ``c2`` rows,
-    in chunks of about a quarter of the cells per worker. Invalid values are passed on
-    unchanged, for :func:`magswim.sweeps.map` to refuse in its words.
+    about four chunks per worker (as :func:`magswim.sweeps.map`'s default). Invalid values are
+    passed on unchanged, for :func:`magswim.sweeps.map` to refuse in its words.
     """
     import os
 
