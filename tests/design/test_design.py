@@ -251,13 +251,12 @@ def test_nonlocal_cells_are_in_their_own_normalisation_and_match_the_steady_stat
     of its own slender-body normal drag (Swimmer.groups), its transient estimate approaches
     the exact steady state (Newton on the stroboscopic map by central differences), and its
     efficiency is that of analysis.efficiency on a separate simulate run."""
-    from magswim.analysis import efficiency
-    from magswim.design.magnetization import _sbt_swimmers
+    from magswim.analysis import efficiency, slender_group_swimmers
     from magswim.fields import classic
     from magswim.simulate import Dop853, simulate
 
     c1, c2 = np.array([0.3, 0.2]), np.array([0.6, 0.25])
-    for sw, a, b in zip(_sbt_swimmers(c1, c2), c1, c2, strict=True):
+    for sw, a, b in zip(slender_group_swimmers(c1, c2), c1, c2, strict=True):
         assert not sw.is_local
         np.testing.assert_allclose(sw.groups(1.0, 1.0).magnetoviscous_t, [a, b], rtol=1e-12)
     cells = magnetization_cells(c1, c2, periods=30, rtol=1e-10, atol=1e-12, hydro="sbt")
@@ -266,7 +265,7 @@ def test_nonlocal_cells_are_in_their_own_normalisation_and_match_the_steady_stat
     assert np.all(cells["residual"] < 1e-4)
     rft = magnetization_cells(c1, c2, periods=30, rtol=1e-10, atol=1e-12)
     assert np.all(np.abs(cells["dx"]) < 0.8 * np.abs(rft["dx"]))  # the links' interaction
-    sw = _sbt_swimmers(c1[:1], c2[:1])[0]
+    sw = slender_group_swimmers(c1[:1], c2[:1])[0]
     tr = simulate(sw, classic(1.0, 1.0), (0, 30 * 2 * np.pi), np.zeros(4),
                   method=Dop853(rtol=1e-11, atol=1e-13))
     assert cells["efficiency"][0] == pytest.approx(efficiency(tr).lighthill_efficiency,
@@ -336,8 +335,7 @@ def test_nonlocal_cells_with_a_cargo():
     interaction) shows the same signs. The transient estimate approaches the exact steady state
     (Newton on the stroboscopic map), and the efficiency is that of analysis.efficiency on a
     separate simulate run."""
-    from magswim.analysis import efficiency
-    from magswim.design.magnetization import _sbt_swimmers
+    from magswim.analysis import efficiency, slender_group_swimmers
     from magswim.fields import classic
     from magswim.hydro import RFT, Cargo
     from magswim.simulate import Dop853, simulate
@@ -354,7 +352,7 @@ def test_nonlocal_cells_with_a_cargo():
     head = {a: magnetization_cells(c1, c2, cargo_radius=a, cargo_end="head", **kw)["dx"][0]
             for a in (0.05, 0.2)}
     assert head[0.05] > 1.05 * free and 0 < head[0.2] < free
-    sb = _sbt_swimmers(c1, c2)[0]
+    sb = slender_group_swimmers(c1, c2)[0]
     rft = sb.replace(hydrodynamics=RFT(float(sb.xi_t[0]), float(sb.xi_n[0])))
     T = 2 * np.pi
 
@@ -370,7 +368,7 @@ def test_nonlocal_cells_with_a_cargo():
     cells = magnetization_cells(c1, c2, cargo_radius=0.1, **kw)
     exact = steady_displacement(c1, c2, hydro="sbt", cargo_radius=0.1)
     np.testing.assert_allclose(cells["dx"], exact[:, 0], rtol=1e-4)
-    sw = _sbt_swimmers(c1, c2, cargo_radius=0.1)[0]
+    sw = slender_group_swimmers(c1, c2, cargo_radius=0.1)[0]
     assert sw.cargo is not None and sw.cargo.radius == 0.1 and sw.cargo.end == "tail"
     tr = simulate(sw, classic(1.0, 1.0), (0, 30 * 2 * np.pi), np.zeros(4),
                   method=Dop853(rtol=1e-11, atol=1e-13))

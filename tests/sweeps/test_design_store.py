@@ -53,3 +53,37 @@ def test_stability_map_through_sweeps(tmp_path):
     assert np.all(np.asarray(ds["following"])[:, 1:])
     assert not np.any(np.asarray(ds["following"])[:, 0])
     assert np.asarray(ds["abs_mu"]).shape == (2, 3, 2)
+
+
+def test_stability_map_of_nonlocal_swimmers_through_sweeps(tmp_path):
+    """multiplier_cells with hydro='sbt' (the design sweep's nonlocal swimmers, one after
+    another) through a stored sweep: c2/c1 = 0 stays neutral (a free link), and the leading
+    multiplier is the contraction that a simulation measures: a small kick off the periodic
+    orbit shrinks by |mu_1| per period (the second multiplier is ~1000 times smaller)."""
+    from magswim import sweeps
+    from magswim.analysis import floquet, multiplier_cells, slender_group_swimmers
+    from magswim.fields import classic
+    from magswim.simulate import Dop853, simulate
+
+    ds = sweeps.map(multiplier_cells, {"magnetoviscous": [0.1, 0.3],
+                                       "magnetization_ratio": [0.0, 2.0]},
+                    static={"transient_periods": 100, "hydro": "sbt", "wall_gap": 1.0},
+                    store=tmp_path / "sbt.npz", backend="npz", scheduler="serial")
+    rho = np.asarray(ds["spectral_radius"])
+    assert rho.shape == (2, 2)
+    np.testing.assert_allclose(rho[:, 0], 1.0, atol=1e-6)
+    assert np.all(np.asarray(ds["following"])[:, 1])
+    # the simulated contraction near the orbit of (Mn_1, c2/c1) = (0.1, 2)
+    sw = slender_group_swimmers([0.1], [0.2], wall_gap=1.0)[0]
+    u = classic(1.0, 1.0)
+    orbit = floquet(sw, u, harmonics=False)
+    T = 2 * np.pi
+    q0 = np.concatenate([[0.0, 0.0], orbit.theta + 1e-4])
+    tr = simulate(sw, u, (0, 3 * T), q0, method=Dop853(rtol=1e-12, atol=1e-14),
+                  save_at=T * np.arange(4))
+    dev = [np.abs(tr.q[k, 2:] - orbit.theta - 2 * np.pi * k * orbit.winding).max()
+           for k in range(4)]
+    measured = dev[3] / dev[2]
+    assert measured == pytest.approx(rho[0, 1], rel=1e-5), (measured, rho[0, 1])
+    with pytest.raises(ValueError, match="cargo_radius is for hydro='sbt'"):
+        multiplier_cells(0.1, 2.0, cargo_radius=0.1)

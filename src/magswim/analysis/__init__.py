@@ -24,6 +24,7 @@ from .floquet import (
     floquet_batch,
     stroboscopic_map,
 )
+from .groups import slender_group_swimmers
 from .paper import LoopFit, compare_with_paper, finite_difference_multipliers, fit_red_loop
 from .stability import (
     StabilityScan,
@@ -68,6 +69,7 @@ __all__ = [
     "floquet_batch",
     "phase_portrait",
     "scan_amplitude",
+    "slender_group_swimmers",
     "scan_frequency",
     "scan_magnetization_ratio",
     "scan_magnetoviscous",

@@ -29,6 +29,7 @@ from .._validate import as_float_array, require_finite, require_range
 from ..fields.program import FieldProgram, classic
 from ..model.swimmer import Swimmer
 from .floquet import FloquetBatch, floquet_batch
+from .groups import check_hydro, slender_group_swimmers
 
 __all__ = [
     "Transition",
@@ -324,7 +325,9 @@ def scan_amplitude(swimmer: Swimmer, b0s, *, omega: float,
 
 
 def multiplier_cells(magnetoviscous, magnetization_ratio, *, drag_ratio: float = 0.5,
-                     field: str = "classic", transient_periods: int = 200) -> dict:
+                     field: str = "classic", transient_periods: int = 200, hydro: str = "rft",
+                     wall_gap: float | None = None, cargo_radius: float | None = None,
+                     cargo_end: str = "tail") -> dict:
     """Floquet multipliers over arrays of ``Mn_1`` and ``c2 / c1`` (any equal shape): the cell
     function of a 2-D stability map with :func:`magswim.sweeps.map` (module-level, picklable).
 
@@ -335,6 +338,11 @@ def multiplier_cells(magnetoviscous, magnetization_ratio, *, drag_ratio: float =
     field : ``"classic"`` (``(1, sin t)``) or ``"rotating"`` (``(cos t, sin t)``), in units of
         ``B0`` and ``1 / omega``
     transient_periods : int
+    hydro, wall_gap, cargo_radius, cargo_end
+        ``"rft"`` (at ``drag_ratio``) or ``"sbt"``: nonlocal slender-body links, ``Mn_1`` in
+        units of their own slender-body drag, optionally above a wall ``wall_gap`` [L_1] and
+        with a spherical cargo of ``cargo_radius`` [L_1] (:mod:`magswim.analysis.groups`, as
+        the design sweep's); such swimmers are solved one after another.
 
     Returns
     -------
@@ -347,13 +355,15 @@ def multiplier_cells(magnetoviscous, magnetization_ratio, *, drag_ratio: float =
     """
     if field not in ("classic", "rotating"):
         raise ValueError(f"field must be 'classic' or 'rotating', got {field!r}")
+    check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
     mn = np.asarray(magnetoviscous, dtype=float)
     ratio = np.asarray(magnetization_ratio, dtype=float)
     shape = np.broadcast_shapes(mn.shape, ratio.shape)
     mn, ratio = np.broadcast_to(mn, shape).ravel(), np.broadcast_to(ratio, shape).ravel()
     fld = classic(1.0, 1.0) if field == "classic" else harmonic_rotating(1.0, 1.0)
-    res = floquet_batch(_mn_swimmers(mn, ratio, drag_ratio), fld,
-                        transient_periods=transient_periods, harmonics=False)
+    sw = (slender_group_swimmers(mn, ratio * mn, wall_gap, cargo_radius, cargo_end)
+          if hydro == "sbt" else _mn_swimmers(mn, ratio, drag_ratio))
+    res = floquet_batch(sw, fld, transient_periods=transient_periods, harmonics=False)
     kexp = field_winding(fld)
     follow = res.stable & np.all(res.winding == kexp, axis=1) & (res.spectral_radius < 1 - 1e-6)
     return {

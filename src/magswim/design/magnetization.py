@@ -50,6 +50,13 @@ from .._validate import (
     require_range,
 )
 from ..analysis.floquet import floquet_batch
+from ..analysis.groups import (
+    CARGO_RADIUS_MAX,
+    HYDRO_MODELS,
+    SBT_ASPECT_RATIO,
+    check_hydro,
+    slender_group_swimmers,
+)
 from ..fields.program import classic
 from ..model.swimmer import Swimmer
 from ..simulate import Dop853, simulate_batch
@@ -65,6 +72,8 @@ __all__ = [
     "paper_choice",
     "paper_fit",
     "CARGO_RADIUS_MAX",
+    "HYDRO_MODELS",
+    "SBT_ASPECT_RATIO",
     "TILE",
     "tile_chunks",
     "tile_order",
@@ -101,40 +110,9 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-#: Hydrodynamic models of the sweep: ``"rft"`` (the paper's, at ``drag_ratio``) and ``"sbt"``
-#: (nonlocal slender body, :class:`magswim.hydro.SlenderBody`, links of aspect ratio
-#: :data:`SBT_ASPECT_RATIO`; ``c_i`` then refers to the links' free-space slender-body normal
-#: drag ``4 pi mu / (ln(L/a) + 1/2)``).
-HYDRO_MODELS = ("rft", "sbt")
-#: the largest cargo radius of the ``"sbt"`` sweep [L_1]
-CARGO_RADIUS_MAX = 10.0
-#: ``L / a`` of the links in the ``"sbt"`` sweep: the paper's swimmer's (5 mm / 0.25 mm).
-SBT_ASPECT_RATIO = 20.0
-
-
 def _swimmers(c1, c2, drag_ratio: float) -> Swimmer:
     c = np.stack([np.asarray(c1, float).reshape(-1), np.asarray(c2, float).reshape(-1)], -1)
     return Swimmer.from_groups(magnetoviscous_t=c, drag_ratio=drag_ratio)
-
-
-def _sbt_swimmers(c1, c2, wall_gap: float | None = None, cargo_radius: float | None = None,
-                  cargo_end: str = "tail") -> list[Swimmer]:
-    """One nonlocal swimmer per cell (they share one two-link table: same links, model and
-    cargo), in the units of :func:`_swimmers` (``L_1 = 1``, ``mu = 1``, ``B0 = omega = 1``),
-    above a wall ``wall_gap`` [L_1] below the swimming plane if given (``c_i`` still in units of
-    the free-space slender-body drag), carrying an unmagnetised sphere of ``cargo_radius``
-    [L_1] at ``cargo_end`` if given (:class:`magswim.hydro.Cargo`, touching the end link,
-    interacting with the links and the wall)."""
-    from ..hydro import Cargo, SlenderBody, Wall, slender_body_coefficients
-
-    model = SlenderBody(1.0, 1.0 / SBT_ASPECT_RATIO,
-                        wall=None if wall_gap is None else Wall(wall_gap))
-    cargo = None if cargo_radius is None else Cargo(float(cargo_radius), 1.0, cargo_end)
-    xi_n = float(slender_body_coefficients(1.0, SBT_ASPECT_RATIO)[1])
-    return [Swimmer.from_groups(magnetoviscous_t=[a, b], xi_n=xi_n).replace(
-        hydrodynamics=model, cargo=cargo)
-        for a, b in zip(np.asarray(c1, float).reshape(-1), np.asarray(c2, float).reshape(-1),
-                        strict=True)]
 
 
 def _check_axis(name: str, v) -> np.ndarray:
@@ -192,7 +170,7 @@ def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
     shape = np.broadcast_shapes(c1.shape, c2.shape)
     c1, c2 = np.broadcast_to(c1, shape), np.broadcast_to(c2, shape)
     n = int(np.prod(shape))
-    _check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
+    check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
     if hydro == "sbt":
         return _sbt_cells(c1, c2, shape, periods, rtol, atol, wall_gap, cargo_radius, cargo_end)
     T = TWO_PI
@@ -303,26 +281,6 @@ def _cell_grids(periods: int):
     return bounds, grid, np.union1d(bounds, grid)
 
 
-def _check_hydro(hydro: str, wall_gap, cargo_radius=None, cargo_end: str = "tail") -> None:
-    require_choice("hydro", hydro, HYDRO_MODELS)
-    if wall_gap is not None:
-        if hydro != "sbt":
-            raise ValueError(f"wall_gap is for hydro='sbt' (with RFT at a fixed drag ratio a "
-                             f"wall only rescales time in these units), got hydro={hydro!r}")
-        require_range("wall_gap", wall_gap, gt=1.0 / SBT_ASPECT_RATIO, finite=True)
-    require_choice("cargo_end", cargo_end, ("tail", "head"))
-    if cargo_radius is not None:
-        if hydro != "sbt":
-            raise ValueError(f"cargo_radius is for hydro='sbt' (the sphere in the links' own "
-                             f"fluid; the RFT sweep's units carry no viscosity to size it by), "
-                             f"got hydro={hydro!r}")
-        a = float(require_range("cargo_radius", cargo_radius, gt=0.0, le=CARGO_RADIUS_MAX,
-                                finite=True))
-        if wall_gap is not None and float(wall_gap) < 2.0 * a:
-            raise ValueError(f"wall_gap must be >= 2 cargo_radius = {2.0 * a:g} L_1 (the "
-                             f"sphere well above the wall), got {float(wall_gap):g}")
-
-
 def _sbt_cells(c1, c2, shape, periods: int, rtol: float, atol: float,
                wall_gap: float | None = None, cargo_radius: float | None = None,
                cargo_end: str = "tail") -> dict:
@@ -334,7 +292,7 @@ def _sbt_cells(c1, c2, shape, periods: int, rtol: float, atol: float,
     u = classic(1.0, 1.0)
     m = Dop853(rtol=rtol, atol=atol)
     out = {k: np.empty(c1.size) for k in _CELL_OUTPUTS}
-    for k, sw in enumerate(_sbt_swimmers(c1, c2, wall_gap, cargo_radius, cargo_end)):
+    for k, sw in enumerate(slender_group_swimmers(c1, c2, wall_gap, cargo_radius, cargo_end)):
         tr = simulate(sw, u, (0.0, periods * TWO_PI), np.zeros(4), method=m, save_at=save)
         q = tr.q[np.searchsorted(tr.t, bounds)]
         last = q[-1] - q[-2]
@@ -382,16 +340,14 @@ def steady_displacement(c1, c2, *, drag_ratio: float = 0.5, transient_periods: i
     c1 = np.asarray(c1, float)
     c2 = np.asarray(c2, float)
     shape = np.broadcast_shapes(c1.shape, c2.shape)
-    _check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
+    check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
     kw = {"transient_periods": transient_periods, "tol": tol, "harmonics": False,
           "rtol": 1e-10, "atol": 1e-12}
-    if hydro == "sbt":
-        rs = [floquet_batch(sw, classic(1.0, 1.0), **kw)
-              for sw in _sbt_swimmers(np.broadcast_to(c1, shape), np.broadcast_to(c2, shape),
-                                      wall_gap, cargo_radius, cargo_end)]
-        d = np.stack([np.where(r.converged[0], r.displacement[0], np.nan) for r in rs])
-        return d.reshape(*shape, 2)
-    sw = _swimmers(np.broadcast_to(c1, shape), np.broadcast_to(c2, shape), drag_ratio)
+    b1, b2 = np.broadcast_to(c1, shape), np.broadcast_to(c2, shape)
+    if hydro == "sbt":  # one swimmer per cell, solved in turn (they do not batch)
+        sw = slender_group_swimmers(b1, b2, wall_gap, cargo_radius, cargo_end)
+    else:
+        sw = _swimmers(b1, b2, drag_ratio)
     r = floquet_batch(sw, classic(1.0, 1.0), **kw)
     d = np.where(r.converged[:, None], r.displacement, np.nan)
     return d.reshape(*shape, 2)
@@ -631,7 +587,7 @@ def sweep_magnetizations(
     c2 = np.linspace(0.02, 1.0, 50) if c2 is None else _check_axis("c2", c2)
     r = _check_ratio(max_ratio)
     require_choice("objective", objective, ("speed", "efficiency"))
-    _check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
+    check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
     require_int("periods", periods, ge=2)
     require_range("drag_ratio", drag_ratio, gt=0.0)
     require_range("rtol", rtol, gt=0.0, lt=1.0)
