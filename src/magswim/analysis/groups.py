@@ -66,8 +66,8 @@ def check_hydro(hydro: str, wall_gap=None, cargo_radius=None, cargo_end: str = "
     if cargo_radius is not None:
         if hydro != "sbt":
             raise ValueError(f"cargo_radius is for hydro='sbt' (the sphere in the links' own "
-                             f"fluid; the RFT sweep's units carry no viscosity to size it by), "
-                             f"got hydro={hydro!r}")
+                             f"fluid; the dimensionless RFT swimmers carry no viscosity to size "
+                             f"it by), got hydro={hydro!r}")
         a = float(require_range("cargo_radius", cargo_radius, gt=0.0, le=CARGO_RADIUS_MAX,
                                 finite=True))
         if wall_gap is not None and float(wall_gap) < 2.0 * a:

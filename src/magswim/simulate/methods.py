@@ -522,7 +522,8 @@ class Radau5(Method):
         ``1e-9``: rad for the angles, link lengths for ``x, y``).
     max_steps : int
         Attempted steps allowed (accepted, rejected and Newton failures; default one million).
-        A step costs O(N**2) to O(N**3), so this is a guard against a run that will not finish.
+        A step costs O(N) (O(N**2) to O(N**3) with ``linear="dense"``), so this is a guard
+        against a run that will not finish.
     first_step : float
         Initial step [s]; 0 picks one (Hairer's heuristic, as the explicit methods).
     linear : {"chain", "dense"}
