@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -282,7 +283,7 @@ def _assert_nothing_left_running(pgid: int) -> None:
 
 # long commands, each interrupted once its progress bar is on the terminal (and a little later)
 INTERRUPTED = [
-    ["design", "sweep", "--n", "200"],  # one compiled batch of 40,000 cells (about a minute)
+    ["design", "sweep", "--n", "200"],  # 40,000 cells in compiled tiles (about 10 s here)
     ["simulate", "--periods", "20000", "--method", "dopri5"],  # compiled, single trajectory
     ["simulate", "--periods", "5000", "--method", "scipy:DOP853"],  # scipy's DOP853
     ["continue", "--points", "2000"],  # short: its 27-point branch takes about 1 s compiled
@@ -350,19 +351,20 @@ def test_sigterm_stops_like_ctrl_c(tmp_path, args):
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX terminal and signals")
 def test_ctrl_c_of_a_stored_sweep_kills_its_workers_and_the_store_resumes(tmp_path):
     out, store = tmp_path / "out", tmp_path / "s.zarr"
-    args = ["design", "sweep", "--n", "24", "--periods", "40", "--store", str(store)]
+    # 1,600 cells over 160 periods: several seconds of work on two cores, so the signal lands
+    # while chunks are still being computed (a sweep that finishes first would exit 0 and
+    # prove nothing; the test then fails on the check below instead of on the exit code)
+    args = ["design", "sweep", "--n", "40", "--periods", "160", "--store", str(store)]
     proc, master = _start_on_a_terminal([*args, "--out", str(out)], tmp_path)
     buf = bytearray()
+    written = re.compile(rb"\b[1-9][0-9]*/1600\b")  # the bar counts a first written chunk
     try:
         deadline = time.monotonic() + 180
         while time.monotonic() < deadline and proc.poll() is None:
-            _read(master, buf, 0.1)
-            if b"cells" in buf:  # the bar: the pool is starting
-                break
-        end = time.monotonic() + 2.0  # its workers are busy with the first chunks
-        while time.monotonic() < end:
             _read(master, buf, 0.05)
-        assert proc.poll() is None, bytes(buf)[-2000:]
+            if written.search(buf):
+                break
+        assert proc.poll() is None and b"wrote" not in buf, bytes(buf)[-2000:]
         t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=30)
@@ -377,6 +379,48 @@ def test_ctrl_c_of_a_stored_sweep_kills_its_workers_and_the_store_resumes(tmp_pa
     r = CliRunner().invoke(main, [*args, "--out", str(out)])  # resumes and completes
     assert r.exit_code == 0, r.output
     assert json.loads((out / "design_sweep.json").read_text())
+
+
+#: ``magswim presets`` in a child process whose clean-up receives a signal: during the
+#: ``atexit`` callbacks (``late=False``) or while the interpreter frees its modules, after it
+#: has reset the Python-level signal handlers (``late=True``, an object whose ``__del__`` runs
+#: then)
+_SIGNAL_AT_EXIT = """
+import atexit, os, signal, sys, time
+from magswim.cli import main
+SIG = getattr(signal, sys.argv[1])
+
+def send():
+    os.kill(os.getpid(), SIG)
+    time.sleep(3)
+    sys.stderr.write("cleanup went on\\n")
+
+class Late:
+    def __del__(self):
+        send()
+
+if sys.argv[2] == "late":
+    late = Late()
+else:
+    atexit.register(send)
+sys.argv = ["magswim", "presets"]
+main()
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("when", ["atexit", "late"])
+def test_a_signal_after_the_command_finished_keeps_its_exit_code(sig, when):
+    """A Ctrl-C that arrives once the outputs are written ends the process with the command's
+    own code 0: not a death by signal (-2), not a KeyboardInterrupt traceback."""
+    r = subprocess.run([sys.executable, "-c", _SIGNAL_AT_EXIT, sig, when],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
+    assert "paper-translation" in r.stdout, r.stdout  # the command ran and printed its list
+    assert "Traceback" not in r.stderr and "KeyboardInterrupt" not in r.stderr, r.stderr
+    # during atexit the signal ends the process at once; later it is ignored
+    assert ("cleanup went on" in r.stderr) == (when == "late"), r.stderr
 
 
 # ----------------------------------------------------------------------------- defects

@@ -19,6 +19,7 @@ Every command keeps one contract, kept by one error boundary (:class:`_Command`)
 
 from __future__ import annotations
 
+import atexit
 import json
 import math
 import os
@@ -52,12 +53,41 @@ class _State:
     interrupted = False
     cause = "Ctrl-C"  # what interrupted the command: Ctrl-C (SIGINT) or SIGTERM
     abandoned: list[threading.Thread] = []
+    finished: int | None = None  # the exit code, once the command is over
 
 
 def _on_sigterm(signum, frame) -> None:
     """SIGTERM ends a command as Ctrl-C does (exit 130, unfinished outputs removed)."""
     _State.cause = "SIGTERM"
     raise KeyboardInterrupt
+
+
+def _end_quietly(code: int) -> None:
+    """The command is over and its outputs are in place: a Ctrl-C or SIGTERM during the
+    interpreter's clean-up must not turn its exit code into a death by signal.
+
+    Until the ``atexit`` callbacks have run, a signal ends the process at once with ``code``;
+    from then on (the interpreter resets Python-level handlers to the default action before it
+    frees its modules, so a signal would kill the process) both signals are ignored.
+    """
+    def finished(signum, frame):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+
+    _State.finished = code
+    signal.signal(signal.SIGINT, finished)
+    signal.signal(signal.SIGTERM, finished)
+
+
+def _ignore_late_signals() -> None:
+    """The last ``atexit`` callback of a finished command: see :func:`_end_quietly`."""
+    if _State.finished is not None and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+atexit.register(_ignore_late_signals)  # registered on import: it runs after later modules' own
 
 
 class _Interrupted(BaseException):
@@ -231,6 +261,8 @@ class _Group(click.Group):
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(code)
+        if _State.toplevel and threading.current_thread() is threading.main_thread():
+            _end_quietly(code)
         sys.exit(code)
 
 
