@@ -1198,8 +1198,9 @@ def design_group() -> None:
               help="With --hydro sbt: a plane wall this far below the swimming plane, in link "
                    "lengths (> 0.05, the links' radius).")
 @click.option("--cargo-radius", type=float, default=None,
-              help="With --hydro sbt: every cell carries a spherical cargo of this radius, in "
-                   "link lengths (0 to 10; at most half of --wall-gap).")
+              help="Every cell carries a spherical cargo of this radius, in link lengths (0 to "
+                   "10; at most half of --wall-gap). With rft a Stokes sphere, the links' drag "
+                   "that of slender links L/a = 20 in the same fluid.")
 @click.option("--cargo-end", type=click.Choice(["tail", "head"]), default="tail",
               show_default=True, help="Where the cargo sits (with --cargo-radius).")
 @click.option("--store", default=None,
@@ -1231,9 +1232,6 @@ def design_sweep_cmd(n, c_max, max_ratio, periods, objective, hydro, wall_gap, c
                              f"wall only rescales time here), got --hydro {hydro}")
         _number("--wall-gap", wall_gap, gt=0.05, le=1e4)
     if cargo_radius is not None:
-        if hydro != "sbt":
-            raise ValueError(f"--cargo-radius needs --hydro sbt (the sphere in the links' own "
-                             f"fluid), got --hydro {hydro}")
         _number("--cargo-radius", cargo_radius, gt=0, le=10)
         if wall_gap is not None and wall_gap < 2 * cargo_radius:
             raise ValueError(f"--wall-gap must be >= 2 x --cargo-radius = {2 * cargo_radius:g} "

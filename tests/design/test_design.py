@@ -375,7 +375,7 @@ def test_nonlocal_cells_with_a_cargo():
     assert cells["efficiency"][0] == pytest.approx(efficiency(tr).lighthill_efficiency,
                                                    rel=1e-6)
     # refused in one line, before any work
-    for kwargs, words in (({"cargo_radius": 0.1}, "cargo_radius is for hydro='sbt'"),
+    for kwargs, words in (({"cargo_radius": 0.1, "wall_gap": 1.0}, "wall_gap is for hydro='sbt'"),
                           ({"hydro": "sbt", "cargo_radius": 0.0}, "cargo_radius must be > 0"),
                           ({"hydro": "sbt", "cargo_radius": 11.0}, "cargo_radius must be"),
                           ({"hydro": "sbt", "cargo_radius": 0.1, "cargo_end": "middle"},
@@ -384,6 +384,42 @@ def test_nonlocal_cells_with_a_cargo():
                            "wall_gap must be >= 2 cargo_radius = 0.2")):
         with pytest.raises(ValueError, match=words):
             sweep_magnetizations([0.1, 0.2], [0.1, 0.2], **kwargs)
+
+
+def test_rft_cells_with_a_cargo():
+    """RFT cells carrying a Stokes sphere (the links' drag that of slender links L/a = 20 in
+    the sphere's fluid, analysis.groups): the exact steady displacement equals an independent
+    model (resistance assembled by quadrature from the kinematics, scipy's DOP853: tests/design
+    /_rft_cargo.py) at the tail and the head; the transient cells approach it; as the sphere
+    vanishes the cells become the cargo-free RFT batch, the loss growing linearly in the
+    radius (a free Stokes sphere's drag 6 pi mu a, unlike the interacting sphere's a^2 of the
+    "sbt" cells); a tail cargo slows the swimmer, more the larger it is."""
+    from . import _rft_cargo as independent
+
+    c1, c2 = np.array([0.25]), np.array([0.5])
+    for a, end in ((0.1, "tail"), (0.05, "head")):
+        want = independent.steady([0.25, 0.5], a, end)[0][0]
+        exact = steady_displacement(c1, c2, cargo_radius=a, cargo_end=end)[0, 0]
+        assert exact == pytest.approx(want, rel=1e-8, abs=1e-12), (a, end)
+        cells = magnetization_cells(c1, c2, periods=30, rtol=1e-10, atol=1e-12, cargo_radius=a,
+                                    cargo_end=end)
+        assert cells["dx"][0] == pytest.approx(want, rel=1e-6), (a, end)
+        assert cells["residual"][0] < 1e-8
+    free = steady_displacement(0.25, 0.5)[0]
+    gaps = [free - steady_displacement(0.25, 0.5, cargo_radius=a)[0] for a in (1e-3, 2e-3, 4e-3)]
+    assert 1.98 < gaps[1] / gaps[0] < 2.02 and 1.98 < gaps[2] / gaps[1] < 2.02, gaps
+    tiny = magnetization_cells(c1, c2, periods=30, rtol=1e-10, atol=1e-12, cargo_radius=1e-9)
+    batch = magnetization_cells(c1, c2, periods=30, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(tiny["dx"], batch["dx"], rtol=1e-7)
+    tail = [magnetization_cells(c1, c2, periods=30, cargo_radius=a)["dx"][0]
+            for a in (0.02, 0.05, 0.1)]
+    assert free > tail[0] > tail[1] > tail[2] > 0, tail
+    # a sweep grid goes cell by cell (single swimmers), whatever its shape
+    g = np.array([0.2, 0.4])
+    sw = sweep_magnetizations(g, g, periods=6, refine=False, cargo_radius=0.1)
+    one = magnetization_cells(np.array([0.2]), np.array([0.4]), periods=6, cargo_radius=0.1)
+    assert sw.dx[0, 1] == pytest.approx(one["dx"][0], rel=1e-12)
+    assert sw.info["cargo_radius_L"] == 0.1 and sw.hydro == "rft"
 
 
 def test_cli_design_sweep_with_a_cargo(tmp_path):
@@ -403,7 +439,16 @@ def test_cli_design_sweep_with_a_cargo(tmp_path):
                                 cargo_end="head")
     np.testing.assert_allclose(d["dx"], want.dx, rtol=1e-12)
     assert d["info"]["cargo_radius_L"] == 0.1 and d["info"]["cargo_end"] == "head"
-    for args, words in ((["--cargo-radius", "0.1"], "--cargo-radius needs --hydro sbt"),
+    r = CliRunner().invoke(main, ["design", "sweep", "--n", "3", "--periods", "5",
+                                  "--cargo-radius", "0.1", "--out", str(tmp_path / "rft")])
+    assert r.exit_code == 0, r.output
+    d = json.loads((tmp_path / "rft" / "design_sweep.json").read_text())
+    want = sweep_magnetizations(g, g, periods=5, cargo_radius=0.1)
+    np.testing.assert_allclose(d["dx"], want.dx, rtol=1e-12)
+    assert d["hydro"] == "rft" and d["info"]["cargo_radius_L"] == 0.1
+    for args, words in ((["--cargo-radius", "0.1", "--wall-gap", "1"],
+                         "--wall-gap needs --hydro sbt"),
+                        (["--cargo-radius", "-0.1"], "--cargo-radius must be"),
                         (["--hydro", "sbt", "--cargo-radius", "0"], "--cargo-radius must be"),
                         (["--hydro", "sbt", "--cargo-radius", "0.1", "--wall-gap", "0.15"],
                          "--wall-gap must be >= 2 x --cargo-radius = 0.2")):

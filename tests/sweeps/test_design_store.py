@@ -85,5 +85,26 @@ def test_stability_map_of_nonlocal_swimmers_through_sweeps(tmp_path):
            for k in range(4)]
     measured = dev[3] / dev[2]
     assert measured == pytest.approx(rho[0, 1], rel=1e-5), (measured, rho[0, 1])
-    with pytest.raises(ValueError, match="cargo_radius is for hydro='sbt'"):
-        multiplier_cells(0.1, 2.0, cargo_radius=0.1)
+    with pytest.raises(ValueError, match="wall_gap is for hydro='sbt'"):
+        multiplier_cells(0.1, 2.0, cargo_radius=0.1, wall_gap=1.0)
+
+
+def test_multiplier_cells_of_rft_swimmers_with_a_cargo():
+    """The stability map's cells with a Stokes sphere under RFT (analysis.groups): the leading
+    multiplier equals central differences of an independent model's period map
+    (tests/design/_rft_cargo.py) at the tail and the head; a vanishing sphere gives the
+    cargo-free RFT batch's multipliers; a tail sphere of 0.1 L_1 weakens the contraction."""
+    from magswim.analysis import multiplier_cells
+
+    from ..design import _rft_cargo as independent
+
+    for a, end in ((0.1, "tail"), (0.05, "head")):
+        r = multiplier_cells(np.array([0.25]), np.array([2.0]), cargo_radius=a, cargo_end=end)
+        want = independent.leading_multiplier([0.25, 0.5], a, end)
+        assert r["abs_mu"][0, 0] == pytest.approx(want, rel=1e-5), (a, end)
+        assert r["converged"][0] and r["stable"][0]
+    free = multiplier_cells(np.array([0.25, 0.1]), np.array([2.0, 2.0]))
+    tiny = multiplier_cells(np.array([0.25, 0.1]), np.array([2.0, 2.0]), cargo_radius=1e-9)
+    np.testing.assert_allclose(tiny["abs_mu"][:, 0], free["abs_mu"][:, 0], rtol=1e-5)
+    big = multiplier_cells(np.array([0.25]), np.array([2.0]), cargo_radius=0.1)
+    assert big["spectral_radius"][0] > 10 * free["spectral_radius"][0]

@@ -24,7 +24,7 @@ from .floquet import (
     floquet_batch,
     stroboscopic_map,
 )
-from .groups import slender_group_swimmers
+from .groups import group_swimmers, slender_group_swimmers
 from .paper import LoopFit, compare_with_paper, finite_difference_multipliers, fit_red_loop
 from .stability import (
     StabilityScan,
@@ -70,6 +70,7 @@ __all__ = [
     "phase_portrait",
     "scan_amplitude",
     "slender_group_swimmers",
+    "group_swimmers",
     "scan_frequency",
     "scan_magnetization_ratio",
     "scan_magnetoviscous",

@@ -29,7 +29,7 @@ from .._validate import as_float_array, require_finite, require_range
 from ..fields.program import FieldProgram, classic
 from ..model.swimmer import Swimmer
 from .floquet import FloquetBatch, floquet_batch
-from .groups import check_hydro, slender_group_swimmers
+from .groups import check_hydro, group_swimmers, is_single
 
 __all__ = [
     "Transition",
@@ -340,9 +340,11 @@ def multiplier_cells(magnetoviscous, magnetization_ratio, *, drag_ratio: float =
     transient_periods : int
     hydro, wall_gap, cargo_radius, cargo_end
         ``"rft"`` (at ``drag_ratio``) or ``"sbt"``: nonlocal slender-body links, ``Mn_1`` in
-        units of their own slender-body drag, optionally above a wall ``wall_gap`` [L_1] and
-        with a spherical cargo of ``cargo_radius`` [L_1] (:mod:`magswim.analysis.groups`, as
-        the design sweep's); such swimmers are solved one after another.
+        units of their own slender-body drag, optionally above a wall ``wall_gap`` [L_1]
+        (``"sbt"`` only); either with a spherical cargo of ``cargo_radius`` [L_1] (with RFT a
+        Stokes sphere, the links' drag then sized as slender links':
+        :mod:`magswim.analysis.groups`, as the design sweep's); nonlocal swimmers and any with
+        a cargo are solved one after another.
 
     Returns
     -------
@@ -361,8 +363,9 @@ def multiplier_cells(magnetoviscous, magnetization_ratio, *, drag_ratio: float =
     shape = np.broadcast_shapes(mn.shape, ratio.shape)
     mn, ratio = np.broadcast_to(mn, shape).ravel(), np.broadcast_to(ratio, shape).ravel()
     fld = classic(1.0, 1.0) if field == "classic" else harmonic_rotating(1.0, 1.0)
-    sw = (slender_group_swimmers(mn, ratio * mn, wall_gap, cargo_radius, cargo_end)
-          if hydro == "sbt" else _mn_swimmers(mn, ratio, drag_ratio))
+    sw = (group_swimmers(mn, ratio * mn, hydro=hydro, drag_ratio=drag_ratio, wall_gap=wall_gap,
+                         cargo_radius=cargo_radius, cargo_end=cargo_end)
+          if is_single(hydro, cargo_radius) else _mn_swimmers(mn, ratio, drag_ratio))
     res = floquet_batch(sw, fld, transient_periods=transient_periods, harmonics=False)
     kexp = field_winding(fld)
     follow = res.stable & np.all(res.winding == kexp, axis=1) & (res.spectral_radius < 1 - 1e-6)

@@ -55,7 +55,8 @@ from ..analysis.groups import (
     HYDRO_MODELS,
     SBT_ASPECT_RATIO,
     check_hydro,
-    slender_group_swimmers,
+    group_swimmers,
+    is_single,
 )
 from ..fields.program import classic
 from ..model.swimmer import Swimmer
@@ -152,8 +153,9 @@ def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
 
     One ``simulate_batch`` call from ``q(0) = 0`` (``hydro="rft"``), or one ``simulate`` per
     cell through the shared two-link table (``hydro="sbt"``, :data:`HYDRO_MODELS`;
-    ``drag_ratio`` is then unused, ``wall_gap`` [L_1] puts a wall below the plane and
-    ``cargo_radius`` [L_1] a spherical cargo at ``cargo_end``, ``"tail"`` or ``"head"``); also
+    ``drag_ratio`` is then unused, ``wall_gap`` [L_1] puts a wall below the plane; and with
+    either model when ``cargo_radius`` [L_1] puts a spherical cargo at ``cargo_end``,
+    ``"tail"`` or ``"head"``: :func:`magswim.analysis.group_swimmers`); also
     the sweep cell function of
     :func:`sweep_magnetizations` (module-level, so picklable for :func:`magswim.sweeps.map`).
 
@@ -171,8 +173,11 @@ def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
     c1, c2 = np.broadcast_to(c1, shape), np.broadcast_to(c2, shape)
     n = int(np.prod(shape))
     check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
-    if hydro == "sbt":
-        return _sbt_cells(c1, c2, shape, periods, rtol, atol, wall_gap, cargo_radius, cargo_end)
+    if is_single(hydro, cargo_radius):
+        return _single_cells(c1, c2, shape, periods, rtol, atol,
+                             group_swimmers(c1, c2, hydro=hydro, drag_ratio=drag_ratio,
+                                            wall_gap=wall_gap, cargo_radius=cargo_radius,
+                                            cargo_end=cargo_end))
     T = TWO_PI
     # the last period on a uniform grid too: the periodic trapezoidal rule of the efficiency
     bounds, grid, save = _cell_grids(periods)
@@ -281,18 +286,18 @@ def _cell_grids(periods: int):
     return bounds, grid, np.union1d(bounds, grid)
 
 
-def _sbt_cells(c1, c2, shape, periods: int, rtol: float, atol: float,
-               wall_gap: float | None = None, cargo_radius: float | None = None,
-               cargo_end: str = "tail") -> dict:
-    """:func:`magnetization_cells` of nonlocal swimmers: each cell simulated on its own (the
-    same value whatever the chunking)."""
+def _single_cells(c1, c2, shape, periods: int, rtol: float, atol: float,
+                  swimmers: list[Swimmer]) -> dict:
+    """:func:`magnetization_cells` of single swimmers (nonlocal or with a cargo,
+    :func:`magswim.analysis.group_swimmers`): each cell simulated on its own through its
+    two-link table (the same value whatever the chunking)."""
     from ..simulate import simulate
 
     bounds, grid, save = _cell_grids(periods)
     u = classic(1.0, 1.0)
     m = Dop853(rtol=rtol, atol=atol)
     out = {k: np.empty(c1.size) for k in _CELL_OUTPUTS}
-    for k, sw in enumerate(slender_group_swimmers(c1, c2, wall_gap, cargo_radius, cargo_end)):
+    for k, sw in enumerate(swimmers):
         tr = simulate(sw, u, (0.0, periods * TWO_PI), np.zeros(4), method=m, save_at=save)
         q = tr.q[np.searchsorted(tr.t, bounds)]
         last = q[-1] - q[-2]
@@ -344,8 +349,9 @@ def steady_displacement(c1, c2, *, drag_ratio: float = 0.5, transient_periods: i
     kw = {"transient_periods": transient_periods, "tol": tol, "harmonics": False,
           "rtol": 1e-10, "atol": 1e-12}
     b1, b2 = np.broadcast_to(c1, shape), np.broadcast_to(c2, shape)
-    if hydro == "sbt":  # one swimmer per cell, solved in turn (they do not batch)
-        sw = slender_group_swimmers(b1, b2, wall_gap, cargo_radius, cargo_end)
+    if is_single(hydro, cargo_radius):  # one swimmer per cell, solved in turn (no batching)
+        sw = group_swimmers(b1, b2, hydro=hydro, drag_ratio=drag_ratio, wall_gap=wall_gap,
+                            cargo_radius=cargo_radius, cargo_end=cargo_end)
     else:
         sw = _swimmers(b1, b2, drag_ratio)
     r = floquet_batch(sw, classic(1.0, 1.0), **kw)
@@ -566,10 +572,13 @@ def sweep_magnetizations(
         A wall this far below the swimming plane [L_1] (``hydro="sbt"`` only; > the links'
         radius ``1 / SBT_ASPECT_RATIO``).
     cargo_radius : float, optional
-        Every cell carries an unmagnetised spherical cargo of this radius [L_1] (``hydro="sbt"``
-        only; in ``(0, CARGO_RADIUS_MAX]``, and at most half of ``wall_gap``), touching the end
-        link at ``cargo_end`` and interacting with the links and the wall
-        (:class:`magswim.hydro.Cargo`; one shared table, built once, about 0.3 s).
+        Every cell carries an unmagnetised spherical cargo of this radius [L_1] (in ``(0,
+        CARGO_RADIUS_MAX]``, and at most half of ``wall_gap``), touching the end link at
+        ``cargo_end`` (:class:`magswim.hydro.Cargo`; one shared table, built once, about
+        0.3 s with ``"sbt"``). With ``"sbt"`` it interacts with the links and the wall; with
+        ``"rft"`` it is a Stokes sphere and the links get the drag of slender links of aspect
+        ratio :data:`SBT_ASPECT_RATIO` in its fluid (:func:`magswim.analysis.group_swimmers`),
+        each cell simulated on its own.
     cargo_end : {"tail", "head"}
         Beyond link 2 (``"tail"``) or before link 1 (``"head"``).
     rtol, atol : float
