@@ -357,7 +357,7 @@ def test_ctrl_c_of_a_stored_sweep_kills_its_workers_and_the_store_resumes(tmp_pa
     args = ["design", "sweep", "--n", "40", "--periods", "160", "--store", str(store)]
     proc, master = _start_on_a_terminal([*args, "--out", str(out)], tmp_path)
     buf = bytearray()
-    written = re.compile(rb"\b[1-9][0-9]*/1600\b")  # the bar counts a first written chunk
+    written = re.compile(rb"[1-9][0-9]*/1600")  # the bar counts a first written chunk
     try:
         deadline = time.monotonic() + 180
         while time.monotonic() < deadline and proc.poll() is None:
