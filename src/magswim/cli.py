@@ -66,11 +66,13 @@ def _end_quietly(code: int) -> None:
     """The command is over and its outputs are in place: a Ctrl-C or SIGTERM during the
     interpreter's clean-up must not turn its exit code into a death by signal.
 
-    Until the ``atexit`` callbacks have run, a signal ends the process at once with ``code``;
-    from then on (the interpreter resets Python-level handlers to the default action before it
-    frees its modules, so a signal would kill the process) both signals are ignored.
+    Until the ``atexit`` callbacks have run, a signal ends the process at once with ``code``
+    (after stopping any child process left, as the skipped callbacks would); from then on
+    (the interpreter resets Python-level handlers to the default action before it frees its
+    modules, so a signal would kill the process) both signals are ignored.
     """
     def finished(signum, frame):
+        _stop_children()  # what the skipped clean-up would have ended (pool workers)
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
