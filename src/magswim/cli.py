@@ -10,7 +10,9 @@ Every command keeps one contract, kept by one error boundary (:class:`_Command`)
   exits with code 130. The work runs in a worker thread (:func:`_work`) while the main thread
   waits, draws the progress bar and sees Ctrl-C at once (the batched compiled kernels release the
   interpreter; a single trajectory is integrated in short segments). The abandoned worker ends
-  with the process;
+  with the process. A Ctrl-C or SIGTERM that arrives after the command finished (its outputs
+  in place, the interpreter cleaning up) keeps the command's own exit code
+  (:func:`_end_quietly`);
 * outputs are written under temporary names in ``--out`` and renamed to their final names once
   all of them are complete (:class:`_Outputs`).
 
