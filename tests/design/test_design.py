@@ -389,11 +389,11 @@ def test_nonlocal_cells_with_a_cargo():
 def test_rft_cells_with_a_cargo():
     """RFT cells carrying a Stokes sphere (the links' drag that of slender links L/a = 20 in
     the sphere's fluid, analysis.groups): the exact steady displacement equals an independent
-    model (resistance assembled by quadrature from the kinematics, scipy's DOP853: tests/design
-    /_rft_cargo.py) at the tail and the head; the transient cells approach it; as the sphere
-    vanishes the cells become the cargo-free RFT batch, the loss growing linearly in the
-    radius (a free Stokes sphere's drag 6 pi mu a, unlike the interacting sphere's a^2 of the
-    "sbt" cells); a tail cargo slows the swimmer, more the larger it is."""
+    model (resistance assembled by quadrature from the kinematics, scipy's DOP853:
+    tests/design/_rft_cargo.py) at the tail and the head; the transient cells approach it; as
+    the sphere vanishes the cells become the cargo-free RFT batch, the loss growing linearly in
+    the radius (a free Stokes sphere's drag 6 pi mu a, unlike the interacting sphere's a^2 of
+    the "sbt" cells); a tail cargo slows the swimmer, more the larger it is."""
     from . import _rft_cargo as independent
 
     c1, c2 = np.array([0.25]), np.array([0.5])

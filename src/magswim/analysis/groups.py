@@ -34,7 +34,8 @@ __all__ = ["CARGO_RADIUS_MAX", "HYDRO_MODELS", "SBT_ASPECT_RATIO", "check_hydro"
 HYDRO_MODELS = ("rft", "sbt")
 #: the largest cargo radius of the group-built swimmers [L_1]
 CARGO_RADIUS_MAX = 10.0
-#: ``L / a`` of the links of the ``"sbt"`` swimmers: the paper's swimmer's (5 mm / 0.25 mm).
+#: ``L / a`` of the links of the ``"sbt"`` swimmers (and of the slender links whose drag sizes
+#: the RFT swimmers' cargo): the paper's swimmer's (5 mm / 0.25 mm).
 SBT_ASPECT_RATIO = 20.0
 
 

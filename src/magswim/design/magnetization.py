@@ -153,9 +153,10 @@ def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
 
     One ``simulate_batch`` call from ``q(0) = 0`` (``hydro="rft"``), or one ``simulate`` per
     cell through the shared two-link table (``hydro="sbt"``, :data:`HYDRO_MODELS`;
-    ``drag_ratio`` is then unused, ``wall_gap`` [L_1] puts a wall below the plane; and with
-    either model when ``cargo_radius`` [L_1] puts a spherical cargo at ``cargo_end``,
-    ``"tail"`` or ``"head"``: :func:`magswim.analysis.group_swimmers`); also
+    ``drag_ratio`` is then unused, ``wall_gap`` [L_1] puts a wall below the plane; with either
+    model ``cargo_radius`` [L_1] puts a spherical cargo at ``cargo_end``, ``"tail"`` or
+    ``"head"``, and each cell is simulated on its own: :func:`magswim.analysis.group_swimmers`);
+    also
     the sweep cell function of
     :func:`sweep_magnetizations` (module-level, so picklable for :func:`magswim.sweeps.map`).
 
