@@ -1,5 +1,6 @@
 """Design of swimmers and fields: the optimal magnetisation distribution (``(c1, c2)`` sweep
-with refinement), frequency / amplitude response, and selectivity between two swimmers."""
+with refinement), the stability map over ``(Mn_1, c2/c1)``, frequency / amplitude response,
+and selectivity between two swimmers."""
 
 from .magnetization import (
     PAPER_RATIO,
@@ -21,6 +22,7 @@ from .response import (
     rotating,
     selectivity,
 )
+from .stability_map import StabilityMap, stability_map
 
 __all__ = [
     "PAPER_RATIO",
@@ -28,6 +30,7 @@ __all__ = [
     "Optimum",
     "ResponseCurve",
     "Selectivity",
+    "StabilityMap",
     "amplitude_response",
     "feasible",
     "frequency_response",
@@ -37,6 +40,7 @@ __all__ = [
     "refine_optimum",
     "rotating",
     "selectivity",
+    "stability_map",
     "steady_displacement",
     "sweep_magnetizations",
 ]

@@ -14,6 +14,7 @@ __all__ = [
     "plot_stability_scan",
     "plot_branch",
     "plot_design_heatmap",
+    "plot_stability_map",
     "plot_response",
     "plot_selectivity",
     "plot_hydro_comparison",
@@ -258,6 +259,54 @@ def plot_design_heatmap(sweep, ax=None):
     # (grey frame: the grid-best marker is white)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), facecolor="0.7",
               framealpha=1.0)
+    return fig
+
+
+def plot_stability_map(smap, ax=None, mark=None):
+    """Heat map of the leading Floquet multiplier over ``(Mn_1, c2/c1)``
+    (:class:`magswim.design.StabilityMap`), cells that do not follow the field in grey, the
+    step-out boundary drawn; ``mark = (Mn_1, ratio, label)`` puts a marker on one swimmer."""
+    from matplotlib.colors import LogNorm
+
+    fig, ax = _ax(ax, (6.5, 5))
+    mn, ratio = smap.magnetoviscous, smap.magnetization_ratio
+    rho = np.where(smap.converged, smap.spectral_radius, np.nan)
+    shown = np.where(np.isfinite(rho), np.clip(rho, 1e-12, None), np.nan)
+    finite = shown[np.isfinite(shown)]
+    lo = max(1e-12, float(finite.min())) if finite.size else 1e-12
+    hi = max(1.0, float(finite.max())) if finite.size else 1.0
+    im = ax.pcolormesh(mn, ratio, shown.T, shading="nearest", cmap="viridis_r",
+                       norm=LogNorm(vmin=lo, vmax=hi))
+    fig.colorbar(im, ax=ax, label=r"leading Floquet multiplier $|\mu_1|$ per period (following "
+                 "cells)")
+    off = ~smap.following
+    extra = []
+    if np.any(off):
+        from matplotlib.colors import ListedColormap
+        from matplotlib.patches import Patch
+
+        ax.pcolormesh(mn, ratio, np.ma.masked_where(~off, off).T.astype(float),
+                      shading="nearest", cmap=ListedColormap(["0.8"]), vmin=0, vmax=1)
+        extra.append(Patch(color="0.8", label="does not follow the field (no stable 1:1 "
+                           "orbit)"))
+    so = smap.step_out()
+    if np.any(np.isfinite(so)):
+        ax.plot(so, ratio, "r.-", lw=1, label=r"step-out: follows for $Mn_1 \geq$ this")
+    if mark is not None:
+        ax.plot(mark[0], mark[1], "o", color="orange", ms=8, label=mark[2])
+    ax.set_xscale("log")
+    ax.set_xlim(mn.min(), mn.max())
+    ax.set_ylim(ratio.min(), ratio.max())
+    ax.set_xlabel(r"$Mn_1 = c_1$, magneto-viscous number of link 1 [-]")
+    ax.set_ylabel(r"magnetisation ratio $c_2 / c_1$ [-]")
+    model = smap.hydro if smap.info.get("cargo_radius_L") is None else (
+        f"{smap.hydro}, cargo {smap.info['cargo_radius_L']:g} $L_1$ at the "
+        f"{smap.info['cargo_end']}")
+    ax.set_title(f"{smap.field} field, {model}", fontsize=9)
+    handles = extra + ax.get_legend_handles_labels()[0]
+    if handles:
+        ax.legend(handles=handles, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+                  facecolor="0.85", framealpha=1.0)
     return fig
 
 
