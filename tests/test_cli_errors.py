@@ -188,6 +188,26 @@ def test_runtime_failure_is_one_line_exit_1(tmp_path, monkeypatch, debug):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("during_run, code, words", [
+    (True, 1, "magswim design sweep: failed: TableRangeError: the links folded"),
+    (False, 2, "magswim design sweep: the links folded"),
+])
+def test_links_folding_mid_run_is_a_failure_not_bad_input(tmp_path, monkeypatch, during_run,
+                                                          code, words):
+    # TableRangeError is a ValueError (a start beyond the table is bad input) and an
+    # IntegrationError (reached during the run): only the first is exit 2
+    from magswim.simulate.hydro import TableRangeError
+
+    def folds(*args, **kwargs):
+        raise TableRangeError("the links folded", during_run=during_run)
+
+    monkeypatch.setattr("magswim.design.sweep_magnetizations", folds)
+    out = tmp_path / "out"
+    r = CliRunner().invoke(main, ["design", "sweep", "--n", "3", "--out", str(out)])
+    assert r.exit_code == code and _lines(r.output)[0].startswith(words), r.output
+    assert not out.exists()
+
+
 def test_a_failure_while_writing_leaves_no_partial_outputs(tmp_path, monkeypatch):
     # the first figure is written, the second fails: neither appears, nor any temporary file;
     # an existing output from an earlier run is left as it was

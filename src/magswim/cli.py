@@ -199,18 +199,25 @@ class _Command(click.Command):
                        "removed", err=True)
             raise SystemExit(EXIT_INTERRUPTED) from None
         except ValueError as exc:
-            if _debug(ctx):
-                _print_traceback(exc)
-            raise _InputError(_one_line(exc), ctx) from None
+            if not getattr(exc, "during_run", False):  # (a swimmer folding mid-run is no input)
+                if _debug(ctx):
+                    _print_traceback(exc)
+                raise _InputError(_one_line(exc), ctx) from None
+            self._failed(ctx, exc)
         except Exception as exc:  # noqa: BLE001 - the one error boundary of the CLI
-            if _debug(ctx):
-                _print_traceback(exc)
-            text = str(exc).strip()
-            first = text.splitlines()[0] if text else ""
-            hint = "" if _debug(ctx) else " (--debug shows the traceback)"
-            click.echo(f"{ctx.command_path}: failed: {type(exc).__name__}"
-                       f"{': ' + first if first else ''}{hint}", err=True)
-            raise SystemExit(EXIT_FAILED) from None
+            self._failed(ctx, exc)
+
+    @staticmethod
+    def _failed(ctx: click.Context, exc: BaseException):
+        """A failure while running: one line, exit code 1."""
+        if _debug(ctx):
+            _print_traceback(exc)
+        text = str(exc).strip()
+        first = text.splitlines()[0] if text else ""
+        hint = "" if _debug(ctx) else " (--debug shows the traceback)"
+        click.echo(f"{ctx.command_path}: failed: {type(exc).__name__}"
+                   f"{': ' + first if first else ''}{hint}", err=True)
+        raise SystemExit(EXIT_FAILED) from None
 
 
 def _set_debug(ctx: click.Context, param, value) -> None:

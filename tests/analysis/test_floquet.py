@@ -395,3 +395,27 @@ def test_floquet_batch_takes_a_list_of_single_swimmers():
             floquet_batch(bad, f)
     with pytest.raises(ValueError, match="batch sizes differ"):
         floquet_batch(tiny[:2], [f, f, f], harmonics=False)
+
+
+def test_floquet_batch_marks_a_sample_whose_links_fold():
+    """A nonlocal swimmer that steps out of a rotating field folds its links beyond its
+    two-link table: floquet_batch raises TableRangeError by default; with on_failure="nan"
+    that sample is returned unconverged (NaN orbit and multipliers, the reason in its
+    classification) and the other samples are those of a run without it."""
+    from magswim.analysis import floquet_batch, harmonic_rotating, slender_group_swimmers
+    from magswim.simulate.hydro import TableRangeError
+
+    fld = harmonic_rotating(1.0, 1.0)
+    fold, ok = slender_group_swimmers([0.02, 0.4], [0.005, 0.8], wall_gap=1.0)
+    kw = {"transient_periods": 200, "harmonics": False}
+    with pytest.raises(TableRangeError, match="outside the two-link table's range"):
+        floquet_batch([fold, ok], fld, **kw)
+    res = floquet_batch([fold, ok], fld, on_failure="nan", **kw)
+    assert not res.converged[0] and not res.stable[0]
+    assert np.all(np.isnan(res.multipliers[0])) and np.all(np.isnan(res.theta[0]))
+    assert res.classification[0].startswith("failed: the joint angle")
+    alone = floquet_batch([ok], fld, **kw)
+    assert res.converged[1] and alone.converged[0]
+    np.testing.assert_array_equal(res.multipliers[1], alone.multipliers[0])
+    with pytest.raises(ValueError, match="on_failure must be one of"):
+        floquet_batch([ok], fld, on_failure="skip", **kw)

@@ -118,3 +118,13 @@ def test_plot_greys_the_cells_that_do_not_follow():
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert labels[0].startswith("does not follow the field") and "paper" in labels
     assert fig.axes[0].get_xscale() == "log"
+
+
+def test_nonlocal_map_marks_folding_cells_without_an_orbit():
+    """Slender-body links one link length above a wall: a weak magnet steps out of the rotating
+    field and folds its links beyond the two-link table; that cell has no orbit (not converged,
+    NaN), the map goes on, and the strong magnet's cell follows."""
+    m = stability_map([0.02, 0.4], [2.0], field="rotating", hydro="sbt", wall_gap=1.0)
+    assert m.converged.tolist() == [[False], [True]] and m.following.tolist() == [[False], [True]]
+    assert np.isnan(m.spectral_radius[0, 0]) and 0 < m.spectral_radius[1, 0] < 1
+    assert m.info["wall_gap_L"] == 1.0 and m.hydro == "sbt"

@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validate import require_int, require_range
+from .._validate import require_choice, require_int, require_range
 from ..fields.program import FieldProgram
 from ..model.swimmer import Swimmer
 from . import _variational as V
@@ -512,6 +512,7 @@ def floquet_batch(
     n_samples: int = 128,
     transient_tol: float = 1e-4,
     transient_block: int = 5,
+    on_failure: str = "raise",
 ) -> FloquetBatch:
     """Periodic orbits and Floquet multipliers of B (swimmer, field) pairs at once.
 
@@ -548,11 +549,18 @@ def floquet_batch(
     harmonics : bool
         Fit the first harmonic of each link on the orbit (one more period, ``n_samples``
         points).
+    on_failure : {"raise", "nan"}
+        A model-way sample whose simulation fails (e.g. its links fold beyond the two-link
+        table's range, :class:`magswim.simulate.hydro.TableRangeError`) raises (the default),
+        or is returned unconverged with NaN orbit and multipliers and ``classification``
+        ``"failed: <the reason>"``, the others kept (the stability maps' cells). The compiled
+        RFT batch does not fail this way.
 
     Returns
     -------
     FloquetBatch
     """
+    require_choice("on_failure", on_failure, ("raise", "nan"))
     t0 = _validate_common(t0, rtol, atol)
     require_int("transient_periods", transient_periods, ge=0)
     require_int("max_iter", max_iter, ge=1)
@@ -570,7 +578,7 @@ def floquet_batch(
             swimmers, fields, theta_guess, t0=t0, period=period, winding=winding,
             transient_periods=transient_periods, tol=tol, max_iter=max_iter, max_step=max_step,
             rtol=rtol, atol=atol, harmonics=harmonics, n_samples=n_samples,
-            transient_tol=transient_tol, transient_block=transient_block)
+            transient_tol=transient_tol, transient_block=transient_block, on_failure=on_failure)
     nsw = swimmers.batch_shape[0] if isinstance(swimmers, Swimmer) and swimmers.batch_shape \
         else 1
     nf = 1 if isinstance(fields, FieldProgram) else len(fields)
@@ -752,7 +760,7 @@ def _swimmer_list(swimmers) -> list[Swimmer]:
 
 
 def _floquet_batch_model_way(swimmers, fields, theta_guess, *, t0, period, winding,
-                             **kwargs) -> FloquetBatch:
+                             on_failure: str = "raise", **kwargs) -> FloquetBatch:
     """:func:`floquet_batch` of swimmers that go the model's way (a nonlocal model or a cargo;
     single by construction, one or a list): :func:`_floquet_nonlocal` for each (swimmer, field,
     guess, period, winding) sample, stacked."""
@@ -772,10 +780,19 @@ def _floquet_batch_model_way(swimmers, fields, theta_guess, *, t0, period, windi
         np.asarray(period, dtype=float), (B,)).tolist()
     winds = [None] * B if winding is None else np.broadcast_to(
         np.asarray(winding), (B, n)).tolist()
-    res = [_floquet_nonlocal(slist[i] if len(slist) > 1 else slist[0],
-                             flist[i] if len(flist) > 1 else flist[0], guesses[i],
-                             t0=t0, period=periods[i], winding=winds[i], **kwargs)
-           for i in range(B)]
+    from ..simulate import IntegrationError
+
+    def one(i):
+        sw, fp = slist[i] if len(slist) > 1 else slist[0], flist[i] if len(flist) > 1 else flist[0]
+        try:
+            return _floquet_nonlocal(sw, fp, guesses[i], t0=t0, period=periods[i],
+                                     winding=winds[i], **kwargs)
+        except IntegrationError as exc:  # TableRangeError too: the links folded
+            if on_failure == "raise":
+                raise
+            return _failed(n, t0, fp.period if periods[i] is None else periods[i], exc)
+
+    res = [one(i) for i in range(B)]
 
     def col(name):
         return np.stack([getattr(r, name) for r in res])
@@ -794,6 +811,19 @@ def _floquet_batch_model_way(swimmers, fields, theta_guess, *, t0, period, windi
         offset=harm("offset"), distortion=harm("distortion"),
         rotation=np.stack([np.asarray(r.info["rotation"], float) for r in res]),
         resolution=col("resolution"), from_liouville=col("from_liouville"))
+
+
+def _failed(n: int, t0: float, period, exc: Exception) -> FloquetResult:
+    """An unconverged sample whose simulation failed: NaN orbit and multipliers."""
+    nan = np.full(n, np.nan)
+    return FloquetResult(
+        theta=nan, winding=np.zeros(n, dtype=int), t0=float(t0),
+        period=math.nan if period is None else float(period),
+        monodromy=np.full((n, n), np.nan), multipliers=nan.astype(complex),
+        classification=f"failed: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
+        stable=False, converged=False, residual=math.inf, iterations=0, log_det=math.nan,
+        displacement=np.full(2, np.nan), info={"rotation": nan.tolist()},
+        from_liouville=np.zeros(n, dtype=bool))
 
 
 def _floquet_nonlocal(swimmer: Swimmer, field: FieldProgram, theta_guess=None, *,

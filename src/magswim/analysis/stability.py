@@ -344,7 +344,8 @@ def multiplier_cells(magnetoviscous, magnetization_ratio, *, drag_ratio: float =
         (``"sbt"`` only); either with a spherical cargo of ``cargo_radius`` [L_1] (with RFT a
         Stokes sphere, the links' drag then sized as slender links':
         :mod:`magswim.analysis.groups`, as the design sweep's); nonlocal swimmers and any with
-        a cargo are solved one after another.
+        a cargo are solved one after another; one whose links fold onto each other (beyond
+        its two-link table) is a cell without an orbit (not converged, NaN multipliers).
 
     Returns
     -------
@@ -366,7 +367,9 @@ def multiplier_cells(magnetoviscous, magnetization_ratio, *, drag_ratio: float =
     sw = (group_swimmers(mn, ratio * mn, hydro=hydro, drag_ratio=drag_ratio, wall_gap=wall_gap,
                          cargo_radius=cargo_radius, cargo_end=cargo_end)
           if is_single(hydro, cargo_radius) else _mn_swimmers(mn, ratio, drag_ratio))
-    res = floquet_batch(sw, fld, transient_periods=transient_periods, harmonics=False)
+    # a single swimmer whose links fold beyond its table is a cell without an orbit
+    res = floquet_batch(sw, fld, transient_periods=transient_periods, harmonics=False,
+                        on_failure="nan")
     kexp = field_winding(fld)
     follow = res.stable & np.all(res.winding == kexp, axis=1) & (res.spectral_radius < 1 - 1e-6)
     return {

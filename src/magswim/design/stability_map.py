@@ -35,7 +35,8 @@ __all__ = ["StabilityMap", "stability_map"]
 MAP_FIELDS = ("classic", "rotating")
 _OUTPUTS = {"abs_mu": {"dtype": "float64", "shape": (2,), "dims": ("multiplier",)},
             "spectral_radius": {"dtype": "float64"}, "converged": {"dtype": "bool"},
-            "stable": {"dtype": "bool"}, "following": {"dtype": "bool"}}
+            "stable": {"dtype": "bool"}, "following": {"dtype": "bool"},
+            "resolution": {"dtype": "float64"}}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -53,7 +54,11 @@ class StabilityMap:
     abs_mu : (n1, n2, 2) array
         Both multiplier moduli, largest first [-].
     converged, stable, following : (n1, n2) bool arrays
-        An orbit was found; it is stable; it is stable and turns with the field (1:1).
+        An orbit was found; it is stable; it is stable and turns with the field (1:1). A cell
+        whose links fold onto each other (a nonlocal model's table range) has no orbit.
+    resolution : (n1, n2) array
+        The modulus below which a multiplier is not resolved by the integrator [-]
+        (:mod:`magswim.analysis.floquet`): smaller values are upper bounds.
     field : str
         ``"classic"`` or ``"rotating"`` (:data:`MAP_FIELDS`).
     hydro : str
@@ -70,6 +75,7 @@ class StabilityMap:
     converged: np.ndarray
     stable: np.ndarray
     following: np.ndarray
+    resolution: np.ndarray
     field: str = "classic"
     hydro: str = "rft"
     info: dict = dataclasses.field(default_factory=dict)
@@ -92,7 +98,8 @@ class StabilityMap:
             "magnetization_ratio": self.magnetization_ratio.tolist(),
             "spectral_radius": self.spectral_radius.tolist(), "abs_mu": self.abs_mu.tolist(),
             "converged": self.converged.tolist(), "stable": self.stable.tolist(),
-            "following": self.following.tolist(), "step_out": self.step_out().tolist(),
+            "following": self.following.tolist(), "resolution": self.resolution.tolist(),
+            "step_out": self.step_out().tolist(),
             "field": self.field, "hydro": self.hydro, "info": dict(self.info),
         }
 
@@ -194,7 +201,7 @@ def stability_map(
         spectral_radius=np.asarray(out["spectral_radius"], float),
         abs_mu=np.asarray(out["abs_mu"], float), converged=np.asarray(out["converged"], bool),
         stable=np.asarray(out["stable"], bool), following=np.asarray(out["following"], bool),
-        field=field, hydro=hydro,
+        resolution=np.asarray(out["resolution"], float), field=field, hydro=hydro,
         info={"drag_ratio": float(drag_ratio), "transient_periods": int(transient_periods),
               "wall_gap_L": None if wall_gap is None else float(wall_gap),
               "cargo_radius_L": None if cargo_radius is None else float(cargo_radius),

@@ -271,14 +271,16 @@ def plot_stability_map(smap, ax=None, mark=None):
     fig, ax = _ax(ax, (6.5, 5))
     mn, ratio = smap.magnetoviscous, smap.magnetization_ratio
     rho = np.where(smap.converged, smap.spectral_radius, np.nan)
-    shown = np.where(np.isfinite(rho), np.clip(rho, 1e-12, None), np.nan)
+    # below the integrator's resolution a multiplier is only an upper bound: drawn at it
+    floor = np.where(np.isfinite(smap.resolution), smap.resolution, 0.0)
+    shown = np.where(np.isfinite(rho), np.clip(np.maximum(rho, floor), 1e-12, None), np.nan)
     finite = shown[np.isfinite(shown)]
     lo = max(1e-12, float(finite.min())) if finite.size else 1e-12
     hi = max(1.0, float(finite.max())) if finite.size else 1.0
     im = ax.pcolormesh(mn, ratio, shown.T, shading="nearest", cmap="viridis_r",
                        norm=LogNorm(vmin=lo, vmax=hi))
-    fig.colorbar(im, ax=ax, label=r"leading Floquet multiplier $|\mu_1|$ per period (following "
-                 "cells)")
+    fig.colorbar(im, ax=ax, label=r"leading Floquet multiplier $|\mu_1|$ per period (at least "
+                 "the integrator's resolution)")
     off = ~smap.following
     extra = []
     if np.any(off):

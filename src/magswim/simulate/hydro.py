@@ -177,7 +177,12 @@ def link_torques(theta, u, swimmer: Swimmer) -> np.ndarray:
 class TableRangeError(IntegrationError, ValueError):
     """A joint angle outside the two-link table's range: in the initial state (bad input, so a
     ValueError) or reached during the run (the links fold onto each other; an
-    :class:`IntegrationError`, which ``simulate_batch(..., on_failure="nan")`` marks)."""
+    :class:`IntegrationError`, which ``simulate_batch(..., on_failure="nan")`` marks).
+    ``during_run`` tells the two apart."""
+
+    def __init__(self, message: str, during_run: bool = True):
+        super().__init__(message)
+        self.during_run = bool(during_run)
 
 
 def _range_error(phi: float, t: float | None, table: TwoLinkTable) -> str:
@@ -483,7 +488,8 @@ def simulate_nonlocal(
                                "lookup_s": time.perf_counter() - tic}
         phi0, inside = table.joint_angle(q[2:4])
         if not inside:
-            raise TableRangeError("q0: " + _range_error(float(phi0), None, table))
+            raise TableRangeError("q0: " + _range_error(float(phi0), None, table),
+                                  during_run=False)
     if isinstance(m, Scipy):
         run = _scipy_runner(m, swimmer, field, table, atol, events)
         info["hydro_path"] = ("two-link table, scipy" if table is not None
