@@ -8,6 +8,9 @@ Run ``python benchmarks/bench_analysis.py`` (``--quick`` for a smaller sweep). T
   ``S``: N + 1 integrations per iteration) at the same tolerances.
 * A 100 x 100 ``(c1, c2)`` sweep of 20 periods: < 30 s. Baseline: a serial ``solve_ivp`` loop
   over a subset of cells at the same tolerance, extrapolated to the grid.
+* A 25 x 16 stability map over (Mn_1, c2/c1) in a rotating field (no target): against a loop
+  of single Floquet solves at the same tolerances on a subset of its cells, extrapolated, with
+  the largest difference of the spectral radius there.
 * Continuation of the rotating-field locked orbit through its step-out fold (no target; it is
   reported with the fold's error against the closed form and against independent Floquet solves
   at the same parameter values, which reach only the stable half of the branch).
@@ -139,6 +142,33 @@ def bench_design_sweep(n: int = 100, periods: int = 20, subset: int = 12) -> dic
             "best_grid": res.best_grid.to_dict()}
 
 
+def bench_stability_map(subset: int = 40) -> dict:
+    from magswim.analysis import floquet, harmonic_rotating
+    from magswim.design import stability_map
+    from magswim.model import Swimmer
+
+    mn, ratio = np.geomspace(0.02, 2.0, 25), np.linspace(0.25, 4.0, 16)
+    stability_map(mn[:2], ratio[:2], field="rotating")  # compile / load the cache
+    t = time.perf_counter()
+    m = stability_map(mn, ratio, field="rotating")
+    t_ours = time.perf_counter() - t
+    fld = harmonic_rotating(1.0, 1.0)
+    rng = np.random.default_rng(1)
+    cells = [divmod(int(k), ratio.size) for k in rng.choice(mn.size * ratio.size, subset,
+                                                               replace=False)]
+    diff = 0.0
+    t = time.perf_counter()
+    for i, j in cells:
+        sw = Swimmer.from_groups(magnetoviscous_t=[mn[i], ratio[j] * mn[i]])
+        r = floquet(sw, fld, transient_periods=200, harmonics=False)
+        if r.converged and m.converged[i, j]:
+            diff = max(diff, abs(r.spectral_radius - m.spectral_radius[i, j]))
+    t_loop = (time.perf_counter() - t) / subset * mn.size * ratio.size
+    return {"ours_s": t_ours, "loop_extrapolated_s": t_loop, "speedup": t_loop / t_ours,
+            "following": int(m.following.sum()), "cells": int(m.following.size),
+            "max_spectral_radius_difference": diff, "subset": subset}
+
+
 def bench_continuation(points: int = 24) -> dict:
     """Follow the rod's locked orbit in a rotating field from Mn = 0.6 through the step-out fold
     (closed form Mn = 1/3); baseline: a natural-parameter scan of independent Floquet solves at
@@ -197,6 +227,12 @@ def main(argv: list[str] | None = None) -> int:
           f"x{d['lockstep_tiles_speedup_vs_per_cell']:.2f}; dx error against rtol 1e-11 "
           f"(relative to the largest |dx|): {d['dx_error_lockstep_tiles']:.1e} vs "
           f"{d['dx_error_per_cell']:.1e}")
+    sm = bench_stability_map(subset=15 if args.quick else 40)
+    print(f"stability map 25 x 16 (Mn_1, c2/c1), rotating field: {sm['ours_s']:.2f} s "
+          f"({sm['following']} of {sm['cells']} cells follow); a loop of single floquet() "
+          f"solves extrapolated from {sm['subset']} cells {sm['loop_extrapolated_s']:.1f} s -> "
+          f"x{sm['speedup']:.1f}; max spectral-radius difference there "
+          f"{sm['max_spectral_radius_difference']:.1e}")
     c = bench_continuation()
     print(f"continuation through the step-out fold: {c['points']} points in {c['ours_s']:.2f} s "
           f"(fold at Mn = {c['fold']:.10f}, closed form 1/3, error {abs(c['fold'] - 1 / 3):.1e}; "
