@@ -206,6 +206,11 @@ def test_links_folding_mid_run_is_a_failure_not_bad_input(tmp_path, monkeypatch,
     r = CliRunner().invoke(main, ["design", "sweep", "--n", "3", "--out", str(out)])
     assert r.exit_code == code and _lines(r.output)[0].startswith(words), r.output
     assert not out.exists()
+    # the flag survives the way back from a process pool's worker
+    import pickle
+
+    back = pickle.loads(pickle.dumps(TableRangeError("x", during_run=during_run)))
+    assert back.during_run is during_run and str(back) == "x"
 
 
 def test_a_failure_while_writing_leaves_no_partial_outputs(tmp_path, monkeypatch):

@@ -184,6 +184,9 @@ class TableRangeError(IntegrationError, ValueError):
         super().__init__(message)
         self.during_run = bool(during_run)
 
+    def __reduce__(self):  # keeps ``during_run`` through a process pool
+        return type(self), (str(self), self.during_run)
+
 
 def _range_error(phi: float, t: float | None, table: TwoLinkTable) -> str:
     when = "" if t is None else f" at t = {t:.9g} s"
