@@ -156,9 +156,8 @@ def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
     ``drag_ratio`` is then unused, ``wall_gap`` [L_1] puts a wall below the plane; with either
     model ``cargo_radius`` [L_1] puts a spherical cargo at ``cargo_end``, ``"tail"`` or
     ``"head"``, and each cell is simulated on its own: :func:`magswim.analysis.group_swimmers`);
-    also
-    the sweep cell function of
-    :func:`sweep_magnetizations` (module-level, so picklable for :func:`magswim.sweeps.map`).
+    also the sweep cell function of :func:`sweep_magnetizations` (module-level, so picklable
+    for :func:`magswim.sweeps.map`).
 
     Returns
     -------
@@ -175,10 +174,9 @@ def magnetization_cells(c1, c2, *, drag_ratio: float = 0.5, periods: int = 20,
     n = int(np.prod(shape))
     check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
     if is_single(hydro, cargo_radius):
-        return _single_cells(c1, c2, shape, periods, rtol, atol,
-                             group_swimmers(c1, c2, hydro=hydro, drag_ratio=drag_ratio,
+        return _single_cells(group_swimmers(c1, c2, hydro=hydro, drag_ratio=drag_ratio,
                                             wall_gap=wall_gap, cargo_radius=cargo_radius,
-                                            cargo_end=cargo_end))
+                                            cargo_end=cargo_end), shape, periods, rtol, atol)
     T = TWO_PI
     # the last period on a uniform grid too: the periodic trapezoidal rule of the efficiency
     bounds, grid, save = _cell_grids(periods)
@@ -287,8 +285,8 @@ def _cell_grids(periods: int):
     return bounds, grid, np.union1d(bounds, grid)
 
 
-def _single_cells(c1, c2, shape, periods: int, rtol: float, atol: float,
-                  swimmers: list[Swimmer]) -> dict:
+def _single_cells(swimmers: list[Swimmer], shape, periods: int, rtol: float,
+                  atol: float) -> dict:
     """:func:`magnetization_cells` of single swimmers (nonlocal or with a cargo,
     :func:`magswim.analysis.group_swimmers`): each cell simulated on its own through its
     two-link table (the same value whatever the chunking)."""
@@ -297,7 +295,7 @@ def _single_cells(c1, c2, shape, periods: int, rtol: float, atol: float,
     bounds, grid, save = _cell_grids(periods)
     u = classic(1.0, 1.0)
     m = Dop853(rtol=rtol, atol=atol)
-    out = {k: np.empty(c1.size) for k in _CELL_OUTPUTS}
+    out = {k: np.empty(len(swimmers)) for k in _CELL_OUTPUTS}
     for k, sw in enumerate(swimmers):
         tr = simulate(sw, u, (0.0, periods * TWO_PI), np.zeros(4), method=m, save_at=save)
         q = tr.q[np.searchsorted(tr.t, bounds)]
