@@ -294,24 +294,30 @@ def test_corrupted_acks_fault_after_consecutive_failures(
     assert emulator.duty_raw == (0, 0) and last_is_zero_both(emulator)
 
 
-def test_corrupted_replies_are_retried_then_fault(
-    emulator: RoboClawEmulator, coils: CoilDriver
-) -> None:
-    coils.arm(LIMITS)
-    coils.set_duty(0.2, 0.2)
-    n_before = len(emulator.received)
-    emulator.corrupt_replies(3 * 3)
-    for _ in range(2):
+def test_corrupted_replies_are_retried_then_fault(emulator: RoboClawEmulator) -> None:
+    # read_currents() does not feed the host heartbeat, and nine garbled replies with their
+    # resynchronisations take about 0.1 s here, the host_timeout of the shared fixture: the
+    # host watchdog (tested on its own below) is off here, so only the failure count decides
+    coils = make_driver(emulator, host_timeout=None)
+    coils.connect()
+    try:
+        coils.arm(LIMITS)
+        coils.set_duty(0.2, 0.2)
+        n_before = len(emulator.received)
+        emulator.corrupt_replies(3 * 3)
+        for _ in range(2):
+            with pytest.raises(RoboClawCRCError):
+                coils.read_currents()
+            assert coils.state is CoilState.RUNNING
         with pytest.raises(RoboClawCRCError):
             coils.read_currents()
-        assert coils.state is CoilState.RUNNING
-    with pytest.raises(RoboClawCRCError):
-        coils.read_currents()
-    commands = [r.command for r in emulator.received[n_before:]]
-    assert commands == [49] * 9 + [34]  # 3 x three attempts, then the safe stop
-    assert coils.state is CoilState.FAULT
-    assert coils.link.stats.crc_errors == 9
-    assert emulator.duty_raw == (0, 0)
+        commands = [r.command for r in emulator.received[n_before:]]
+        assert commands == [49] * 9 + [34]  # 3 x three attempts, then the safe stop
+        assert coils.state is CoilState.FAULT
+        assert coils.link.stats.crc_errors == 9
+        assert emulator.duty_raw == (0, 0)
+    finally:
+        coils.close()
 
 
 @pytest.mark.parametrize("failures", [1, 3])
@@ -478,18 +484,22 @@ def test_read_status_state_guard(emulator: RoboClawEmulator) -> None:
         make_driver(emulator).read_status()
 
 
-def test_read_status_failures_count_like_other_commands(
-    emulator: RoboClawEmulator, coils: CoilDriver
-) -> None:
-    coils.arm(LIMITS)
-    coils.set_duty(0.2, 0.2)
-    emulator.corrupt_replies(3)
-    with pytest.raises(RoboClawCRCError):
-        coils.read_status()
-    assert coils.state is CoilState.RUNNING
-    assert coils.link.stats.consecutive_failures == 1
-    assert coils.read_status() == 0
-    assert coils.link.stats.consecutive_failures == 0
+def test_read_status_failures_count_like_other_commands(emulator: RoboClawEmulator) -> None:
+    # without the host watchdog: a read does not feed the heartbeat (see above)
+    coils = make_driver(emulator, host_timeout=None)
+    coils.connect()
+    try:
+        coils.arm(LIMITS)
+        coils.set_duty(0.2, 0.2)
+        emulator.corrupt_replies(3)
+        with pytest.raises(RoboClawCRCError):
+            coils.read_status()
+        assert coils.state is CoilState.RUNNING
+        assert coils.link.stats.consecutive_failures == 1
+        assert coils.read_status() == 0
+        assert coils.link.stats.consecutive_failures == 0
+    finally:
+        coils.close()
 
 
 def test_link_health(emulator: RoboClawEmulator, coils: CoilDriver) -> None:
