@@ -58,7 +58,9 @@ BAD_INPUTS = [
      "cannot be changed by --b0-mt"),
     (["simulate", "--preset", "elastic-chain", "--mn", "0.2"], "magswim simulate",
      "preset 'elastic-chain' has 10 links"),
-    (["simulate", "--nope"], "magswim simulate", "No such option '--nope'"),
+    # click's own wording, which changed in 8.2.x
+    (["simulate", "--nope"], "magswim simulate", ("No such option '--nope'",
+                                                  "No such option: --nope")),
     (["design", "sweep", "--max-ratio", "-1"], "magswim design sweep",
      "--max-ratio must be 0 (no limit) or >= 1 and finite, got -1.0"),
     (["design", "sweep", "--c-max", "nan"], "magswim design sweep",
@@ -127,7 +129,9 @@ def test_bad_input_is_one_line_exit_2_before_any_work(tmp_path, monkeypatch, arg
     lines = _lines(r.output)
     assert r.exit_code == 2, r.output
     assert len(lines) == 1, r.output
-    assert lines[0].startswith(f"{where}: ") and message in lines[0], r.output
+    alternatives = message if isinstance(message, tuple) else (message,)
+    assert lines[0].startswith(f"{where}: "), r.output
+    assert any(m in lines[0] for m in alternatives), r.output
     assert "np.float64" not in r.output and "Traceback" not in r.output
     assert "Warning" not in r.output  # e.g. numpy's RuntimeWarning for --max inf
     assert not out.exists()  # nothing written, not even the folder

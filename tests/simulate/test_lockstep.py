@@ -109,9 +109,11 @@ def test_lockstep_batch_matches_tight_references_with_per_sample_fields():
     for i in range(B):
         ref = simulate(sws[i], fields[i], (0, t_end), q0[i],
                        method=Scipy(rtol=1e-13, atol=1e-15), save_at=ts).q
-        # the sampled waveform is piecewise linear: its kinks (not stops of the grid) cost the
-        # 8th-order method its order there, so those samples get a looser bound
-        tol = 3e-8 if i % 3 == 2 else 2e-9
+        # smooth fields: 20 rtol. The sampled waveform is piecewise linear: its kinks (not stops
+        # of the grid) cost the 8th-order method its order there, and the error a kink leaves
+        # depends on where the steps land around it, which rounding moves (measured 2.8e-8 with
+        # numpy 2.4 / numba 0.68, 4.1e-8 with numpy 1.26 / numba 0.59): 1000 rtol
+        tol = 1e-7 if i % 3 == 2 else 2e-9
         for got in (lock.q[i], alone.q[i]):
             np.testing.assert_allclose(got[:, 2:], ref[:, 2:], rtol=0, atol=tol)
             np.testing.assert_allclose(got[:, :2] / L, ref[:, :2] / L, rtol=0, atol=tol)

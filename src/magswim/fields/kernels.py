@@ -40,7 +40,7 @@ from .._jit import INLINE, KERNEL
 
 
 class Term(IntEnum):
-    """Column of a term table (``terms[:, Term.OMEGA]``); usable as an index in compiled code."""
+    """Column of a term table (``terms[:, Term.OMEGA]``)."""
 
     KIND = 0
     T_START = 1
@@ -61,6 +61,10 @@ class Term(IntEnum):
 
 
 TERM_WIDTH = len(Term)
+# the columns as plain ints for the compiled kernels below (numba before 0.68 does not index an
+# array with an IntEnum member)
+(_KIND, _T_START, _T_END, _SCALE, _ALPHA0, _ALPHA_RATE, _OMEGA, _A_X, _A_Y, _C_X, _C_Y, _D_X, _D_Y,
+ _OFFSET, _LENGTH, _T_SHIFT) = (int(c) for c in Term)
 # values of the KIND column (plain ints: compiled code compares them with floats)
 KIND_HARMONIC = 0
 KIND_SAMPLED = 1
@@ -98,8 +102,8 @@ def _interp(tab_t, tab_b, off, ln, tt, periodic):
 
 @njit(**KERNEL)
 def _sampled(terms, tab_t, tab_b, k, t):
-    return _interp(tab_t, tab_b, int(terms[k, Term.OFFSET]), int(terms[k, Term.LENGTH]),
-                   t - terms[k, Term.T_SHIFT], terms[k, Term.KIND] == KIND_SAMPLED_PERIODIC)
+    return _interp(tab_t, tab_b, int(terms[k, _OFFSET]), int(terms[k, _LENGTH]),
+                   t - terms[k, _T_SHIFT], terms[k, _KIND] == KIND_SAMPLED_PERIODIC)
 
 
 @njit(**INLINE)
@@ -108,22 +112,22 @@ def eval_field(terms, tab_t, tab_b, t):
     bx = 0.0
     by = 0.0
     for k in range(terms.shape[0]):
-        if t < terms[k, Term.T_START] or t >= terms[k, Term.T_END]:
+        if t < terms[k, _T_START] or t >= terms[k, _T_END]:
             continue
-        if terms[k, Term.KIND] == KIND_HARMONIC:
-            w = terms[k, Term.OMEGA]
+        if terms[k, _KIND] == KIND_HARMONIC:
+            w = terms[k, _OMEGA]
             cw = math.cos(w * t)
             sw = math.sin(w * t)
-            vx = terms[k, Term.D_X] + terms[k, Term.A_X] * cw + terms[k, Term.C_X] * sw
-            vy = terms[k, Term.D_Y] + terms[k, Term.A_Y] * cw + terms[k, Term.C_Y] * sw
+            vx = terms[k, _D_X] + terms[k, _A_X] * cw + terms[k, _C_X] * sw
+            vy = terms[k, _D_Y] + terms[k, _A_Y] * cw + terms[k, _C_Y] * sw
         else:
             vx, vy = _sampled(terms, tab_t, tab_b, k, t)
-        sc = terms[k, Term.SCALE]
-        if terms[k, Term.ALPHA0] == 0.0 and terms[k, Term.ALPHA_RATE] == 0.0:
+        sc = terms[k, _SCALE]
+        if terms[k, _ALPHA0] == 0.0 and terms[k, _ALPHA_RATE] == 0.0:
             bx += sc * vx
             by += sc * vy
         else:
-            a = terms[k, Term.ALPHA0] + terms[k, Term.ALPHA_RATE] * t
+            a = terms[k, _ALPHA0] + terms[k, _ALPHA_RATE] * t
             ca = math.cos(a)
             sa = math.sin(a)
             bx += sc * (ca * vx - sa * vy)

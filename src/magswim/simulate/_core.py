@@ -89,7 +89,7 @@ def stage_time(t, hs, c, last, switch, t_target):
     stage at the end (``c == 1``) of a step that ends on a switching stop is evaluated just
     before it (the right-hand side is continuous on ``[t, t_target)``)."""
     if last and switch and c == 1.0:
-        return math.nextafter(t_target, -math.inf)
+        return np.nextafter(t_target, -np.inf)
     return t + c * hs
 
 
