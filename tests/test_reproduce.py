@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from functools import partial
 
 import numpy as np
 import pytest
@@ -259,15 +260,22 @@ def test_fit_redone_from_the_loop_numbers(report):
         a, p = _steady_harmonics(m)
         return float(np.sum(np.abs(a * np.exp(1j * p) - zp) ** 2))
 
-    h = 1e-3
-    xs = mn * np.array([1 - h, 1.0, 1 + h])
-    fs = np.array([F(x) for x in xs])
-    c2, c1, _ = np.polyfit(xs - mn, fs, 2)
-    vertex = mn - c1 / (2 * c2)
+    f0 = F(mn)
+
+    def parabola(h):
+        """Curvature, values and vertex of the parabola through F at mn (1 -+ h) and mn."""
+        fs = np.array([F(mn * (1 - h)), f0, F(mn * (1 + h))])
+        c2, c1, _ = np.polyfit(mn * np.array([-h, 0.0, h]), fs, 2)
+        return c2, fs, mn - c1 / (2 * c2)
+
+    c2, fs, v1 = parabola(1e-3)
     assert c2 > 0 and fs[1] < fs[0] and fs[1] < fs[2]  # a minimum
-    # the vertex of a parabola through +-h locates a smooth minimum to ~0.3 h^2 (the cubic
-    # term; measured 3e-5, 2.7e-6, 3e-7 at h = 1e-2, 3e-3, 1e-3), the residuals are exact to
-    # ~1e-12 and least_squares stops at ~1e-8
+    # the vertex of a parabola through +-h is off a smooth minimum by ~0.3 h^2 (the cubic
+    # term; measured 3e-5, 2.7e-6, 3e-7 at h = 1e-2, 3e-3, 1e-3: within 10x of the tolerance),
+    # so it is Richardson-extrapolated from h = 1e-3 and 2e-3: the extrapolation moves by 3e-12
+    # relative from the steps (5e-4, 1e-3) to (1e-3, 2e-3) (the residuals are exact to ~1e-12).
+    # least_squares stops within its xtol 1e-8 |log Mn_1| ~ 2e-8 (measured 6.6e-9)
+    vertex = (4 * v1 - parabola(2e-3)[2]) / 3
     assert vertex == pytest.approx(mn, rel=2e-6)
     assert math.sqrt(fs[1]) == pytest.approx(float(re.search(
         r"residual ([0-9.]+) rad", _row(numbers, "fitted Mn_1 (red loop)")["note"]).group(1)),
@@ -279,7 +287,9 @@ def fd_multipliers(report):
     """Multipliers at the report's Mn_1 by central differences of the stroboscopic map S
     (scipy, rtol 1e-13) about its fixed point (found by iterating S), and mu_2 from Liouville's
     formula det DS = exp(int tr Df dt) with the trace by central differences of the public rhs
-    and Simpson's rule."""
+    and Simpson's rule. Both differences are Richardson-extrapolated from the steps h/2 and h
+    (truncation O(h^4)) with a step large enough that rounding stays small: DS with h = 3e-3
+    (the map's noise ~1e-15 / h), the trace with d = 1e-3 (eps |f| / d)."""
     _, numbers = report
     mn = _row(numbers, "fitted Mn_1 (red loop)")["value"]
     sw = paper_swimmer(magnetoviscous=mn)
@@ -288,15 +298,21 @@ def fd_multipliers(report):
                    atol=1e-14).y[:, -1]
     for _ in range(2):
         th = S(th)
-    h = 1e-4
-    J = np.column_stack([(S(th + h * e) - S(th - h * e)) / (2 * h) for e in np.eye(2)])
+
+    def central(h):
+        return np.column_stack([(S(th + h * e) - S(th - h * e)) / (2 * h) for e in np.eye(2)])
+
+    J = (4 * central(1.5e-3) - central(3e-3)) / 3
     mu = np.sort(np.linalg.eigvals(J).real)[::-1]
     ts = np.linspace(0.0, T, 2001)
     x = solve_ivp(f, (0.0, T), th, method="DOP853", rtol=1e-13, atol=1e-15, t_eval=ts).y.T
-    d = 1e-6
-    tr = np.array([sum((f(t, xi + d * e)[k] - f(t, xi - d * e)[k]) / (2 * d)
-                       for k, e in enumerate(np.eye(2))) for t, xi in zip(ts, x, strict=True)])
-    log_det = simpson(tr, x=ts)
+
+    def trace(d):
+        return np.array([sum((f(t, xi + d * e)[k] - f(t, xi - d * e)[k]) / (2 * d)
+                             for k, e in enumerate(np.eye(2)))
+                         for t, xi in zip(ts, x, strict=True)])
+
+    log_det = simpson((4 * trace(5e-4) - trace(1e-3)) / 3, x=ts)
     return mu, math.exp(log_det) / mu[0]
 
 
@@ -305,11 +321,15 @@ def test_multipliers_by_finite_difference_monodromy(report, fd_multipliers):
     mu, mu2_liouville = fd_multipliers
     m1 = _row(numbers, "Floquet multiplier 1")
     m2 = _row(numbers, "Floquet multiplier 2")
-    # central differences with h = 1e-4: truncation h^2 |S'''| ~ 1e-11 on the entries, noise
-    # 1e-13 / h = 1e-9; measured 4e-10 relative on mu_1 and 2e-7 on mu_2 (7.9e-6)
+    # the reference's error, measured against the variational monodromy at rtol 1e-13 and by
+    # redoing the extrapolation with h/2 and 2h: <= 1e-11 relative on mu_1 and 3e-8 on mu_2
+    # (7.9e-6; a plain h = 1e-4 difference was off by 5e-10 and 1.6e-7, within 10x of these
+    # tolerances); the report's own (rtol 1e-11): 2e-13 and 1.5e-10
     assert m1["value"] == pytest.approx(mu[0], rel=3e-9)
     assert m2["value"] == pytest.approx(mu[1], rel=1e-6)
-    # Liouville: Simpson on 2000 intervals integrates the trace to ~1e-10 (measured 3e-10)
+    # Liouville: log det (-14.6) to <= 5e-12 (d/2 and 2d; Simpson on 1000 intervals moves it
+    # by 2e-13; the plain d = 1e-6 difference was off by 1.6e-10), so mu_2 to ~1e-11 relative
+    # against the report's 1.5e-10
     assert m2["value"] == pytest.approx(mu2_liouville, rel=3e-9)
     # the relative differences against the paper's {0.0603, 0.000083147}, from these values
     assert m1["relative_difference"] == pytest.approx((mu[0] - 0.0603) / 0.0603, rel=1e-6)
@@ -323,12 +343,35 @@ def test_multipliers_by_finite_difference_monodromy(report, fd_multipliers):
     assert row["value"] == pytest.approx(mu[0], rel=3e-9) and mu[0] < 1
 
 
+def _central_jacobian(S, x, h):
+    """Central differences of the map ``S`` at ``x`` with step ``h`` (truncation O(h^2))."""
+    return np.column_stack([(S(x + h * e) - S(x - h * e)) / (2 * h) for e in np.eye(len(x))])
+
+
+def _central_trace(f, ts, x, d):
+    """``tr Df`` of ``f(t, x)`` along the samples ``(ts, x)`` by central differences, step ``d``."""
+    return np.array([sum((f(t, xi + d * e)[k] - f(t, xi - d * e)[k]) / (2 * d)
+                         for k, e in enumerate(np.eye(len(xi))))
+                     for t, xi in zip(ts, x, strict=True)])
+
+
+def _richardson(D, h):
+    """Richardson's extrapolation of a central difference ``D(h)`` from ``h`` and ``2 h``
+    (truncation O(h^4)), and the same extrapolation from ``2 h`` and ``4 h``, whose O(h^4) error
+    is 16 times larger: their distance bounds the first one's truncation error."""
+    d1, d2, d4 = D(h), D(2 * h), D(4 * h)
+    r1, r2 = (4 * d1 - d2) / 3, (4 * d2 - d4) / 3
+    return r1, r2
+
+
 def test_floquet_figure_scan_by_finite_differences(report):
     """Two points of the figure's scan recomputed on the dimensionless swimmer (its multipliers
-    are the SI swimmer's at the same Mn_1): mu_1 by central differences of scipy's map, and
-    mu_1 mu_2 against Liouville's det DS = exp(int tr Df dt) integrated independently - at
-    Mn_1 ~ 0.05 (both multipliers eigenvalues) and ~ 0.35, where mu_2 ~ 5e-21 lies far below
-    what any eigen-solve of the monodromy resolves and the report takes it from Liouville."""
+    are the SI swimmer's at the same Mn_1): mu_1 by Richardson-extrapolated central differences
+    of scipy's map, and mu_1 mu_2 against Liouville's det DS = exp(int tr Df dt) integrated
+    independently - at Mn_1 ~ 0.05 (both multipliers eigenvalues) and ~ 0.35, where
+    mu_2 ~ 5e-21 lies far below what any eigen-solve of the monodromy resolves and the report
+    takes it from Liouville. Each tolerance is the reference's own error, estimated here, times 10,
+    plus the report's integration bound."""
     _, numbers = report
     scan = _section(numbers, "Limit cycle stability")["numbers"]["scan"]
     v = np.array(scan["magnetoviscous"])
@@ -336,31 +379,45 @@ def test_floquet_figure_scan_by_finite_differences(report):
     ok = np.array(scan["resolved"])
     i_lo = int(np.argmin(np.abs(v - 0.05)))
     i_hi = int(np.argmin(np.abs(v - 0.34)))
+    # the report's multipliers and log det are states of floquet_batch's variational solve at its
+    # defaults rtol 1e-11, atol 1e-13: each to within 10 (atol + rtol |value|)
+    rtol, atol = 1e-11, 1e-13
     for i in (i_lo, i_hi):
         sw = Swimmer.from_groups(magnetoviscous_t=[v[i], 2 * v[i]], drag_ratio=0.5)
         f, S = _theta_map(sw, _unit_field, 2 * math.pi)
+        _, S_loose = _theta_map(sw, _unit_field, 2 * math.pi, rtol=1e-12)
         th = solve_ivp(f, (0.0, 40 * math.pi), np.zeros(2), method="DOP853", rtol=1e-11,
                        atol=1e-14).y[:, -1]
         for _ in range(2):
             th = S(th)
-        h = 1e-4
-        J = np.column_stack([(S(th + h * e) - S(th - h * e)) / (2 * h) for e in np.eye(2)])
-        mu1 = np.max(np.abs(np.linalg.eigvals(J)))
+        assert ok[i].all()
+
+        # mu_1: h = 1e-2, where the map's rounding and step noise (~1e-15 rad) over h stays
+        # ~1e-9 of mu_1 ~ 4e-5 (at h = 1e-4 it is ~1e-7: the reference then depended on the
+        # machine). Error = truncation (two extrapolations) + integration (the map at rtol 1e-12
+        # against 1e-13); measured 2e-9 relative at both points.
+        def mu_of(J):
+            return float(np.max(np.abs(np.linalg.eigvals(J))))
+
+        h = 1e-2
+        r1, r2 = _richardson(partial(_central_jacobian, S, th), h)
+        mu1 = mu_of(r1)
+        r_loose = (4 * _central_jacobian(S_loose, th, h)
+                   - _central_jacobian(S_loose, th, 2 * h)) / 3
+        err_mu1 = abs(mu_of(r2) - mu1) + abs(mu_of(r_loose) - mu1)
+        assert abs(mus[i, 0] - mu1) <= 10 * err_mu1 + 10 * (atol + rtol * mu1)
+
+        # log det: tr Df by extrapolated central differences (d = 1e-4: truncation ~1e-16,
+        # rounding ~1e-12 per sample), Simpson on 2000 intervals against 1000 (error O(n^-4))
         ts = np.linspace(0.0, 2 * math.pi, 2001)
         x = solve_ivp(f, (0.0, 2 * math.pi), th, method="DOP853", rtol=1e-13, atol=1e-15,
                       t_eval=ts).y.T
-        d = 1e-6
-        tr = np.array([sum((f(t, xi + d * e)[k] - f(t, xi - d * e)[k]) / (2 * d)
-                           for k, e in enumerate(np.eye(2))) for t, xi in zip(ts, x,
-                                                                             strict=True)])
-        det = math.exp(simpson(tr, x=ts))
-        assert ok[i].all()
-        # mu_1 by central differences: measured 2e-10 (0.05) and 2e-8 (0.34, mu_1 ~ 4e-5,
-        # where the map's noise 1e-13 / h is relatively larger)
-        assert mus[i, 0] == pytest.approx(mu1, rel=1e-7)
-        # the product against Liouville's det: log det (~ -7 and -57) to ~1e-9 absolute by
-        # Simpson on 2000 intervals: measured 5e-11 and 6e-10
-        assert mus[i, 0] * mus[i, 1] == pytest.approx(det, rel=3e-9)
+        tr1, tr2 = _richardson(partial(_central_trace, f, ts, x), 1e-4)
+        log_det = simpson(tr1, x=ts)
+        err_log_det = (abs(simpson(tr2, x=ts) - log_det)
+                       + abs(simpson(tr1[::2], x=ts[::2]) - log_det))
+        ours = math.log(mus[i, 0] * mus[i, 1])
+        assert abs(ours - log_det) <= 10 * err_log_det + 10 * (atol + rtol * abs(log_det))
 
 
 # ------------------------------------------------------------------ design (sec. IV-C)

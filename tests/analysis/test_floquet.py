@@ -57,15 +57,25 @@ def _S_reference(swimmer, field, theta, period):
     return sol.y[:, -1]
 
 
-def _fd_jacobian(swimmer, field, theta, period, h=1e-4):
+def _fd_jacobian(swimmer, field, theta, period, h=3e-3):
+    """DS(theta) by central differences of the reference map, Richardson-extrapolated from the
+    steps h/2 and h: (4 D(h/2) - D(h)) / 3, truncation O(h^4). The map's noise at rtol 1e-13 is
+    ~1e-15, so a large step keeps the rounding part (~1e-15 / h) small: measured against the
+    variational monodromy at rtol 1e-13, and by redoing it with h/2 and 2h, the entries'
+    error is <= 8e-13 for the four maps below (a plain central difference with h = 1e-4 was
+    off by 1e-11 to 1.2e-10)."""
     n = theta.size
-    J = np.empty((n, n))
-    for k in range(n):
-        e = np.zeros(n)
-        e[k] = h
-        J[:, k] = (_S_reference(swimmer, field, theta + e, period)
-                   - _S_reference(swimmer, field, theta - e, period)) / (2 * h)
-    return J
+
+    def central(step):
+        J = np.empty((n, n))
+        for k in range(n):
+            e = np.zeros(n)
+            e[k] = step
+            J[:, k] = (_S_reference(swimmer, field, theta + e, period)
+                       - _S_reference(swimmer, field, theta - e, period)) / (2 * step)
+        return J
+
+    return (4 * central(h / 2) - central(h)) / 3
 
 
 def test_generic_rhs_matches_the_dense_reference(chain):
@@ -96,9 +106,18 @@ def test_complex_step_jacobian_matches_central_differences(chain):
     V.rhs_and_jacobian(th, par, u[0], u[1], np.empty(n, complex), np.empty((n, 4), complex),
                        np.empty(n, complex), np.empty(n + 2, complex), qd, jac)
     np.testing.assert_allclose(qd, rhs(th, u, chain), rtol=1e-13, atol=1e-15)
-    h = 1e-6
-    fd = np.stack([(rhs(th + h * e, u, chain) - rhs(th - h * e, u, chain)) / (2 * h)
-                   for e in np.eye(n)], axis=-1)
+
+    def central(h):
+        return np.stack([(rhs(th + h * e, u, chain) - rhs(th - h * e, u, chain)) / (2 * h)
+                         for e in np.eye(n)], axis=-1)
+
+    # a plain central difference with h = 1e-6 carries rounding eps |f| / h ~ 4e-9 (|f| ~ 7),
+    # as large as the tolerance; Richardson from h = 5e-4, 1e-3 (truncation O(h^4), rounding
+    # ~1e-12) and its error bounded by the same extrapolation from the steps 1e-3, 2e-3
+    # (measured 1.2e-11; 8e-12 against the complex-step Jacobian)
+    fd = (4 * central(5e-4) - central(1e-3)) / 3
+    err = np.abs(fd - (4 * central(1e-3) - central(2e-3)) / 3).max()
+    assert err < 1e-10  # >= 30x below the tolerance's atol (3e-9)
     np.testing.assert_allclose(jac, fd, rtol=1e-7, atol=1e-9 * np.abs(jac).max())
 
 
@@ -107,11 +126,12 @@ def test_paper_multipliers_match_finite_differences_of_S(paper):
     assert r.converged and r.stable and r.classification == "stable node"
     assert r.residual < 1e-9
     J = _fd_jacobian(paper, FIELD, r.theta, 1.0)
-    # central differences with h = 1e-4 of a map integrated to rtol 1e-13: truncation
-    # h^2 |S'| / 6 and noise ~1e-13 / h = 1e-9 (measured 2e-11 on the entries)
+    # J's entries to <= 8e-13 (_fd_jacobian); the code's to atol + rtol |Phi| ~ 1e-12
     np.testing.assert_allclose(r.monodromy, J, atol=1e-9)
     mu_fd = np.sort(np.abs(np.linalg.eigvals(J)))[::-1]
-    # relative, since mu_2 = 7.6e-6: measured 3e-10 (mu_1) and 5e-8 (mu_2)
+    # relative, since mu_2 = 7.6e-6: J's error moves mu_2 by <= 6e-8 relative (measured with
+    # h/2, h, 2h; a plain h = 1e-4 difference was off by 8e-7), mu_1 by 2e-11; the code's
+    # mu_2 moves by 1.5e-10 from rtol 1e-11 to 1e-13
     np.testing.assert_allclose(np.abs(r.multipliers), mu_fd, rtol=1e-6)
     assert r.resolved.all() and not r.from_liouville.any()  # both are eigenvalues here
     # the orbit is a fixed point of the independent map too
@@ -126,10 +146,12 @@ def test_map_jacobian_matches_finite_differences_with_drift(chain):
     thT, jac = stroboscopic_map(chain, fld, th0, jacobian=True)
     np.testing.assert_allclose(thT, _S_reference(chain, fld, th0, T), atol=1e-9)
     J = _fd_jacobian(chain, fld, th0, T)
-    # as above: measured 1.1e-10 on entries up to 0.17
+    # J to <= 6e-13 on entries up to 0.17 (_fd_jacobian; h = 1e-4 alone was off by 1.2e-10);
+    # the code's jac moves by 1e-13 from rtol 1e-11 to 1e-13
     np.testing.assert_allclose(jac, J, atol=1e-9)
     mu, mu_fd = np.linalg.eigvals(jac), np.linalg.eigvals(J)
-    # eigenvalues 0.41, 6.5e-7 and one at round-off (~1e-17): measured 2e-10 on the largest
+    # eigenvalues 0.41, 6.5e-7 and one at round-off (~1e-17): J's error moves them by
+    # <= 4e-13 (h = 1e-4 alone: 1.8e-10)
     np.testing.assert_allclose(np.sort_complex(mu), np.sort_complex(mu_fd), atol=1e-9)
 
 
@@ -176,18 +198,25 @@ def test_multiplier_below_the_resolution_comes_from_liouville(mn):
     assert r.multipliers[1].real > 0  # det Phi = exp(...) > 0 and mu_1 > 0
     J = _fd_jacobian(sw, fld, r.theta, T)
     mu1 = np.max(np.abs(np.linalg.eigvals(J)))
-    # mu_1 = 1.6e-4 and 2.4e-7: the map's noise 1e-13 / h relative to it (measured 3e-8 and
-    # 1.2e-5)
+    # mu_1 = 1.6e-4 and 2.4e-7 against J's absolute error (<= 8e-13, _fd_jacobian): measured
+    # with h/2, h, 2h 1e-9 and 1.2e-6 relative (a plain h = 1e-4 difference: 3e-8 and 1.3e-5,
+    # within 10x of the tolerances); the code's entries to atol + rtol |Phi| ~ 1e-13
     assert abs(r.multipliers[0]) == pytest.approx(mu1, rel=1e-7 if mn < 0.4 else 1e-4)
     ts = np.linspace(0.0, T, 4001)
     sol = solve_ivp(_theta_dot(sw, fld), (0.0, T), r.theta, method="DOP853", rtol=1e-13,
                     atol=1e-15, t_eval=ts)
     th, u = sol.y.T, fld(ts)
-    h = 1e-6
-    trace = sum((rhs(th + h * e, u, sw)[:, 2 + k] - rhs(th - h * e, u, sw)[:, 2 + k]) / (2 * h)
-                for k, e in enumerate(np.eye(2)))
-    log_det = simpson(trace, x=ts)
-    # log det ~ -48 and -87 to ~1e-9 absolute (measured 5e-10, 1e-9): the product likewise
+
+    def trace(h):
+        return sum((rhs(th + h * e, u, sw)[:, 2 + k] - rhs(th - h * e, u, sw)[:, 2 + k])
+                   / (2 * h) for k, e in enumerate(np.eye(2)))
+
+    # the trace by Richardson from h = 5e-4, 1e-3 (a plain h = 1e-6 difference's rounding put
+    # log det off by 4e-10 and 1e-9, within 10x of the tolerance): log det ~ -48 and -87 to
+    # <= 3e-12 (measured with h/2 and 2h; Simpson on 2000 intervals moves it by 3e-13). The
+    # code's log_det is a state of its integration, to ~rtol |log det| ~ 1e-9 (measured
+    # 8e-12, 1.4e-11): the product likewise, relative
+    log_det = simpson((4 * trace(5e-4) - trace(1e-3)) / 3, x=ts)
     assert r.log_det == pytest.approx(log_det, abs=1e-8)
     assert np.prod(r.multipliers).real == pytest.approx(math.exp(log_det), rel=1e-8)
     d = r.to_dict()
@@ -209,8 +238,11 @@ def test_unresolved_multipliers_are_flagged_not_reported():
 @pytest.mark.parametrize("alpha", [0.7, -2.4, np.pi / 2])
 def test_fixed_point_rotates_with_the_field(paper, alpha):
     """Rotating the field by alpha rotates every link by alpha (the model is isotropic)."""
-    r0 = floquet(paper, FIELD)
-    r1 = floquet(paper, FIELD.rotated(alpha), theta_guess=r0.theta + alpha)
+    # Newton to 1e-12 rather than its default 1e-9: at the default the orbits stop up to 1e-9
+    # from the fixed point (measured 8.5e-10 at alpha = pi / 2, 2.5e-10 L in displacement),
+    # within 10x of the tolerances; at 1e-12 they agree to the integration's ~1e-12
+    r0 = floquet(paper, FIELD, tol=1e-12)
+    r1 = floquet(paper, FIELD.rotated(alpha), theta_guess=r0.theta + alpha, tol=1e-12)
     d = np.mod(r1.theta - r0.theta - alpha + np.pi, 2 * np.pi) - np.pi
     np.testing.assert_allclose(d, 0.0, atol=1e-8)
     np.testing.assert_allclose(np.abs(r1.multipliers), np.abs(r0.multipliers), rtol=1e-6,

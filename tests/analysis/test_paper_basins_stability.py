@@ -189,10 +189,17 @@ def test_step_in_of_rotating_field_at_mn_one_third():
     assert t is not None and t.kind == "step-in"
     assert t.between[0] < 1 / 3 < t.between[1]
     assert s.transitions == [t]
-    # below 1/3 the response is quasi-periodic: no 1:1 periodic orbit exists, Newton cannot
-    # converge, and the swimmer turns less than once per period (the closed form above)
-    assert not s.result.converged[0] and not s.result.converged[1]
-    assert not s.stable[0] and not s.stable[1]
+    # below 1/3 the rod (theta1 = theta2) has no 1:1 periodic orbit and none is stable: the
+    # response is quasi-periodic and the swimmer turns less than once per period (the closed
+    # form above). Off the rod a bent 1:1 orbit can exist (at Mn = 0.31, scipy on the model's
+    # rhs confirms one with theta1 - theta2 = -0.56 rad and both |mu| = 1), and whether Newton
+    # reaches it depends on its path, so on the machine's rounding: a converged cell must be
+    # that bent orbit, never the rod's
+    for k in (0, 1):
+        assert not s.stable[k]
+        if s.result.converged[k]:
+            bend = s.result.theta[k, 0] - s.result.theta[k, 1]
+            assert abs(math.remainder(bend, 2 * math.pi)) > 0.1
     for k, mn in enumerate((0.28, 0.31)):
         turns = 1.0 - math.sqrt(1.0 - 9.0 * mn**2)  # 0.457 and 0.632
         # the transient's mean over its last block of 5 periods, which holds 2.7 and 3.2 slip
@@ -258,5 +265,11 @@ def test_fit_is_reported_in_paper_units(fit):
     assert sw.m_t[1] / sw.m_t[0] == 2.0 and sw.xi_t[0] / sw.xi_n[0] == pytest.approx(0.5)
     dimless = Swimmer.from_groups(magnetoviscous_t=[mn, 2 * mn], drag_ratio=0.5)
     r = floquet(dimless, classic(1.0, 1.0))
-    # both at rtol 1e-11 on the same scaled problem: measured agreement 4e-13
-    np.testing.assert_allclose(np.abs(r.multipliers), np.abs(fit.multipliers), rtol=1e-10)
+    # both at rtol 1e-11 on the same scaled problem (measured agreement 2e-12), but each only
+    # as accurate as that rtol: mu_2 (7.6e-6) moves by 1.5e-10 relative, as much as the old
+    # rtol 1e-10, from rtol 1e-11 to 1e-13. That integration error, estimated here on the
+    # dimensionless swimmer, times 10 is added to each multiplier's tolerance (mu_1: ~2e-12)
+    tight = floquet(dimless, classic(1.0, 1.0), rtol=1e-13, atol=1e-16, harmonics=False)
+    err = np.abs(np.abs(r.multipliers) - np.abs(tight.multipliers))
+    np.testing.assert_array_less(np.abs(np.abs(r.multipliers) - np.abs(fit.multipliers)),
+                                 1e-10 * np.abs(fit.multipliers) + 10 * err)

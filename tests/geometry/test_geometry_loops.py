@@ -76,9 +76,20 @@ def test_signed_area():
     assert e.signed_area() == pytest.approx(math.pi * 0.5 * 0.25, rel=1e-14)
     assert e.reversed().signed_area() == pytest.approx(-math.pi * 0.125, rel=1e-14)
     lp = Loop.polar((0, 0), [0.4, 0.0, 0.0, 0.1])
-    p = lp.samples(4000)
-    shoe = 0.5 * np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
-    assert lp.signed_area() == pytest.approx(shoe, rel=1e-6)
+
+    def shoe(n):
+        p = lp.samples(n)
+        return 0.5 * np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
+
+    # The inscribed n-gon's area is A + c2/n^2 + c4/n^4 + ... (even powers: the chord sum is odd
+    # in the step); at n = 4000 the 1/n^2 term alone is 7.5e-7 relative. Richardson over
+    # n = 2000, 4000 removes it; the O(1/n^4) remainder is estimated against the n = 1000, 2000
+    # extrapolation (16x larger): 3.2e-12 relative here, asserted below 1e-11, and the
+    # tolerance is 10x that bound.
+    a1, a2, a4 = shoe(1000), shoe(2000), shoe(4000)
+    r2, r4 = (4 * a2 - a1) / 3, (4 * a4 - a2) / 3
+    assert abs(r4 - r2) / 15 < 1e-11 * abs(r4)
+    assert lp.signed_area() == pytest.approx(r4, rel=1e-10)
 
 
 def test_transformations():

@@ -45,10 +45,13 @@ reason (their leading terms are ``O(eps**3)``). For Purcell's equal links and th
 ratio ``xi_n / xi_t = 2``, ``K = -5/81 l1`` per rad**2 (``-5/243`` of the total length); ``K = 0``
 for isotropic drag, which cannot translate the centroid at all (tested below).
 
-Tolerances: the closed form is exact, so the comparison is limited only by the ``O(eps**4)``
-remainder, which Richardson extrapolation over ``eps = 0.1, 0.05`` removes down to a few
-``1e-6`` relative (observed <= 4e-6), and by the ODE tolerance (``rtol = 1e-12``); ``1e-5``
-relative leaves margin. Symmetry checks use ``1e-10`` (observed residuals ~1e-14).
+Tolerances: the closed form is exact, so the comparison is limited only by the remainder of
+``dx / (K A)``, even in ``eps`` (``1 + a eps**2 + b eps**4 + ...``, by the mirror argument above),
+and by the ODE tolerance (``rtol = 1e-12``, ~1e-13 in the ratio). One Richardson step over
+``eps = 0.1, 0.05`` leaves the ``eps**4`` term, up to 3.7e-6 relative: within 3x of the ``1e-5``
+tolerance. A second step with ``eps = 0.025`` removes it; the test estimates what is left from
+the two one-step values (``|k_1 - k_0| / 15``, observed <= 2.4e-7, asserted below ``1e-6``) and
+keeps ``1e-5``, 10x that bound. Symmetry checks use ``1e-10`` (observed residuals ~1e-14).
 """
 
 from __future__ import annotations
@@ -218,12 +221,18 @@ def test_small_square_gait_matches_closed_form_curvature(l0, l1, xi_t, xi_n):
     sw = _swimmer(l0 * SCALE, l1 * SCALE, xi_t * DRAG, xi_n * DRAG)
     K = purcell_curvature(l0 * SCALE, l1 * SCALE, xi_t * DRAG, xi_n * DRAG)
     ratio, dy, dth = {}, {}, {}
-    for eps in (0.1, 0.05):
+    for eps in (0.1, 0.05, 0.025):
         x, y, th = _run_gait(sw, _corner_square(eps), (0.0, 0.0, 0.0))
         ratio[eps] = x / (K * eps**2)  # enclosed area eps**2, counter-clockwise
         dy[eps], dth[eps] = y, th
-    # O(eps^2) relative remainder removed by Richardson extrapolation
-    k_extrap = (4.0 * ratio[0.05] - ratio[0.1]) / 3.0
+    # the relative remainder a eps^2 + b eps^4 + ... (even in eps, module docstring): one
+    # Richardson step removes the eps^2 term (k_0 keeps up to 3.7e-6 of eps^4 here, k_1 16x
+    # less), a second one the eps^4 term; |k_1 - k_0| / 15 is k_1's eps^4 remainder (observed
+    # <= 2.4e-7), a conservative bound on k_extrap's; the tolerance is 10x the asserted bound
+    k0 = (4.0 * ratio[0.05] - ratio[0.1]) / 3.0
+    k1 = (4.0 * ratio[0.025] - ratio[0.05]) / 3.0
+    assert abs(k1 - k0) / 15.0 < 1e-6
+    k_extrap = (16.0 * k1 - k0) / 15.0
     assert k_extrap == pytest.approx(1.0, rel=1e-5)
     assert ratio[0.05] == pytest.approx(1.0, rel=2e-3)
     # lateral drift and rotation start at third order: halving eps divides them by 8

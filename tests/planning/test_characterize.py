@@ -75,10 +75,21 @@ def test_slow_rotation_radius_tends_to_speed_over_rate(character):
     r = character.rotation
     i = int(np.argmin(np.abs(r.rates)))
     assert r.radius[i] == pytest.approx(character.speed / abs(r.rates[i]), rel=0.02)
-    # the response is mirror symmetric (m_n = 0): same radius, opposite lag for -Omega (the
-    # mirror shifts the sampling by half a period, so only to the discrete average's 1e-4)
-    np.testing.assert_allclose(r.radius, r.radius[::-1], rtol=1e-4)
-    np.testing.assert_allclose(r.lag, -r.lag[::-1], atol=3e-4)
+    # the response is mirror symmetric (m_n = 0): same radius, opposite lag for -Omega. The
+    # mirror shifts the sampling by half a period, so the discrete phase averages (n_sub = 32
+    # samples a period) differ at +-Omega by their error, first order in 1/n_sub (it halves
+    # when n_sub doubles). Richardson extrapolation of the measurements at 32 and 64 samples
+    # removes it; bound: twice (both sides) the largest change of that extrapolation from the
+    # one of 16 and 32 samples (at second order 3x its remaining error). Measured: raw 4e-5
+    # of the radius and 1.1e-4 rad of lag; extrapolated 9e-11 m (bound 4.6e-10 m) and
+    # 1.3e-7 rad (bound 6.1e-6 rad)
+    coarse, fine = (character._measure_rotation(n_sub=n) for n in (16, 64))
+    assert np.array_equal(coarse.rates, r.rates) and np.array_equal(fine.rates, r.rates)
+    for name, sign in (("radius", 1.0), ("lag", -1.0)):
+        v16, v32, v64 = (getattr(x, name) for x in (coarse, r, fine))
+        rich = 2 * v64 - v32
+        bound = 2 * np.abs(rich - (2 * v32 - v16)).max()
+        assert np.abs(rich - sign * rich[::-1]).max() <= bound, name
 
 
 def test_step_out_rate_and_minimum_radius(character):

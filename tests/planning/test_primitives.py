@@ -24,7 +24,7 @@ from magswim.planning import (
     rotate_state,
 )
 from magswim.planning._geometry import rot, wrap_angle
-from magswim.simulate import simulate
+from magswim.simulate import Dop853, simulate
 
 
 def _along_cross(d, direction):
@@ -149,8 +149,9 @@ def test_table_and_exact_transients_agree(character, rectangle):
 
 def test_rotated_plan_gives_rotated_trajectory(character):
     """Rotation equivariance (the model and the field are isotropic): planning the rotated
-    polygon from the rotated state gives the same switching times, field angles turned by the
-    rotation and the rotated trajectory, to 1e-9 relative to the path size."""
+    polygon from the rotated state gives the same switching times and field angles turned by
+    the rotation (to 1e-9 of the duration, 1e-9 rad), and the rotated trajectory to what the
+    plans' own small differences and the integration allow (below 1e-9 of the path size)."""
     a = 0.7
     W = rectangle_points(5e-3, 3e-3)
     p1 = plan_polyline(W, character=character)
@@ -159,11 +160,41 @@ def test_rotated_plan_gives_rotated_trajectory(character):
     np.testing.assert_allclose(wrap_angle(p2.schedule.angles - p1.schedule.angles - a), 0.0,
                                atol=1e-9)
     ts = np.linspace(*p1.t_span, 400)
-    c1 = simulate(character.swimmer, p1.field, p1.t_span, p1.q0, method=character.method,
-                  save_at=ts).centroid()
-    c2 = simulate(character.swimmer, p2.field, p2.t_span, p2.q0, method=character.method,
-                  save_at=ts).centroid()
-    assert np.abs(c1 @ rot(a).T - c2).max() < 1e-9 * 5e-3
+
+    def centroid(plan, method):
+        return simulate(character.swimmer, plan.field, plan.t_span, plan.q0, method=method,
+                        save_at=ts).centroid()
+
+    c1, c2 = (centroid(p, character.method) for p in (p1, p2))
+    # Bound. The plans differ by their own numerical solves (a leg's angle is a fixed-point
+    # iteration stopped at 1e-11 rad, on transients simulated at rtol 1e-10): dphi_k per leg,
+    # dt_k per switch. To first order a leg turned by dphi_k moves what follows by
+    # dphi_k (l_k + 2 D_a + wiggle) (its length, the turns into and out of it, the rotated
+    # wiggle) and a switch dt_k late by dt_k (2 v + D_t,k): the leg before it flies longer,
+    # the one after it shorter, and the transient of its turn is taken at another phase.
+    # D_a, D_t,k: the transient table's rates of change with the turn and with the switching
+    # time at the plan's turns (the first leg's turn, from rest, taken alike). Each simulation
+    # adds its own error: its change from a run at rtol 1e-12. (Measured: 1.1e-12 m against a
+    # bound of 3.9e-12 m.)
+    dphi = np.abs(wrap_angle(p2.schedule.angles - p1.schedule.angles - a))
+    dt = np.abs(p2.switch_times - p1.switch_times)
+    legs = np.array([s.length for s in p1.reference.segments])
+    at = list(zip(wrap_angle(np.diff(p1.schedule.angles)),
+                  [character.phase(t) for t in p1.switch_times], strict=True))
+    e = 1e-4
+
+    def rate(b, p, db, dp):  # the table is bilinear: the larger one-sided difference
+        d0 = character.transient(b, p)
+        return max(np.abs(character.transient(b + s * db, p + s * dp) - d0).max()
+                   for s in (1.0, -1.0)) / e
+
+    d_a = max(rate(b, p, e, 0.0) for b, p in at)
+    d_t = np.array([rate(b, p, 0.0, e) for b, p in at]) / character.period
+    tight = Dop853(rtol=1e-12, atol=1e-14)
+    e_sim = sum(np.abs(centroid(p, tight) - c).max() for p, c in ((p1, c1), (p2, c2)))
+    bound = (dphi @ (legs + 2 * d_a + character.wiggle_amplitude)
+             + dt @ (2 * character.speed + d_t) + e_sim)
+    assert np.abs(c1 @ rot(a).T - c2).max() <= bound
 
 
 def test_prediction_is_a_fresh_simulation_of_the_field(character, rectangle):

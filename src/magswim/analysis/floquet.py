@@ -126,7 +126,8 @@ class FloquetResult:
     classification : str
         See :func:`classify_multipliers`.
     stable : bool
-        All multipliers inside the unit circle (and ``converged``).
+        All multipliers inside the unit circle, none on it (not "non-hyperbolic"), and
+        ``converged``.
     converged : bool
         Newton reached ``|S(theta) - theta - 2 pi k|_inf < tol``.
     residual : float [rad]
@@ -674,7 +675,10 @@ def floquet_batch(
     from_liouville = np.take_along_axis(from_liouville, order, axis=1)
     cls = [classify_multipliers(m) if c else "not converged" for m, c in zip(mu, converged,
                                                                                 strict=True)]
-    stable = converged & (np.nan_to_num(np.max(np.abs(mu), axis=1), nan=np.inf) < 1.0)
+    # asymptotically stable: every multiplier inside the unit circle, none on it (a
+    # non-hyperbolic orbit, |mu| = 1 within the classification's tolerance, is neutral)
+    stable = (converged & (np.nan_to_num(np.max(np.abs(mu), axis=1), nan=np.inf) < 1.0)
+              & np.array([c != "non-hyperbolic" for c in cls], dtype=bool))
     amp = np.full((B, N), np.nan)
     ph = np.full((B, N), np.nan)
     off = np.full((B, N), np.nan)
@@ -909,13 +913,15 @@ def _floquet_nonlocal(swimmer: Swimmer, field: FieldProgram, theta_guess=None, *
         mu[j] = math.exp(log_det) / others.real if abs(others.imag) < 1e-14 else mu[j]
         from_l[j] = True
     disp = S(th)[:2]
+    cls = classify_multipliers(mu)
     h = None
     if harmonics:
         h = fit_harmonics(tr.t, tr.theta, T, winding=k.astype(int), t0=t0)
     return FloquetResult(
         theta=(th + np.pi) % (2 * np.pi) - np.pi, winding=k.astype(int), t0=t0, period=T,
-        monodromy=mono, multipliers=mu, classification=classify_multipliers(mu),
-        stable=bool(converged and np.all(np.abs(mu) < 1)), converged=converged,
+        monodromy=mono, multipliers=mu, classification=cls,
+        stable=bool(converged and np.all(np.abs(mu) < 1) and cls != "non-hyperbolic"),
+        converged=converged,
         residual=res, iterations=it, log_det=log_det, displacement=disp, harmonics=h,
         info={"method": "central differences of simulate() (nonlocal hydrodynamics)",
               "fd_step": FD_STEP, "hydrodynamics": swimmer.describe_hydrodynamics(),
