@@ -1,6 +1,10 @@
-"""Shared fixtures: the paper's swimmer and random swimmers for property tests."""
+"""Shared fixtures: the paper's swimmer and random swimmers for property tests; under
+pytest-xdist, the compile cache is warmed once before the workers start."""
 
 from __future__ import annotations
+
+import sys
+import time
 
 import matplotlib
 
@@ -46,3 +50,20 @@ def pytest_collection_modifyitems(config, items):
     if gone:
         config.hook.pytest_deselected(items=gone)
         items[:] = keep
+
+
+def pytest_configure(config):
+    """Under pytest-xdist (``-n N``), compile every kernel once, in the controlling process and on
+    every core (:func:`magswim.warmup.warmup`), before the workers start: they then load the
+    machine code from numba's cache instead of each compiling the same kernels. A warm cache
+    costs a few seconds here; a run without ``-n`` compiles on first use as before."""
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return
+    if config.option.collectonly:
+        return
+    from magswim.warmup import warmup
+
+    t0 = time.perf_counter()
+    compiled = sum(task.kernels for task in warmup())
+    print(f"compile cache warmed for the workers: {compiled} kernel(s) compiled in "
+          f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from magswim.cli import main
@@ -12,6 +13,7 @@ from magswim.presets import get_preset
 from magswim.simulate import load_trajectory, simulate
 
 
+@pytest.mark.slow
 def test_simulate_preset_writes_files_matching_the_api(tmp_path):
     r = CliRunner().invoke(main, ["simulate", "--preset", "paper-translation", "--periods", "3",
                                   "--out", str(tmp_path), "--animate", "a.gif",

@@ -351,6 +351,7 @@ def _signal_once_the_bar_is_drawn(tmp_path, args, sig):
     return proc, bytes(buf).decode(errors="replace"), latency, out
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX terminal and signals")
 @pytest.mark.parametrize("args", INTERRUPTED, ids=[" ".join(a) for a in INTERRUPTED])
 def test_ctrl_c_stops_within_the_bound_and_leaves_nothing(tmp_path, args):
@@ -364,6 +365,7 @@ def test_ctrl_c_stops_within_the_bound_and_leaves_nothing(tmp_path, args):
     _assert_nothing_left_running(proc.pid)  # no process pool, no ffmpeg
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX terminal and signals")
 @pytest.mark.parametrize("args", [["design", "sweep", "--n", "200"], ["reproduce"]],
                          ids=["design sweep", "reproduce"])
@@ -377,6 +379,7 @@ def test_sigterm_stops_like_ctrl_c(tmp_path, args):
     _assert_nothing_left_running(proc.pid)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX terminal and signals")
 def test_ctrl_c_of_a_stored_sweep_kills_its_workers_and_the_store_resumes(tmp_path):
     out, store = tmp_path / "out", tmp_path / "s.zarr"
@@ -437,6 +440,7 @@ main()
 """
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("when", ["atexit", "late"])

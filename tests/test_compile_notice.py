@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import numba
+import pytest
 from numba.core import event
 
 from magswim._compile import CompileNotice
@@ -65,6 +66,7 @@ def test_other_packages_compiles_are_not_announced():
         event.unregister("numba:compile", listener)
 
 
+@pytest.mark.slow
 def test_cli_first_run_with_an_empty_cache_says_it_compiles(tmp_path):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "MPLBACKEND": "Agg"}
     cmd = [sys.executable, "-m", "magswim.cli", "simulate", "--preset", "paper-translation",

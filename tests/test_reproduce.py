@@ -108,6 +108,7 @@ def _centroid(q, lengths):
 
 
 # ------------------------------------------------------------------ the report itself
+@pytest.mark.slow
 def test_report_files_rows_units_and_figure_links(report):
     out, numbers = report
     html = (out / "report.html").read_text()
@@ -649,6 +650,7 @@ def test_turning_times_against_the_closed_form(report):
     assert row["value"] == pytest.approx(-1.0, abs=1e-8)
 
 
+@pytest.mark.slow
 def test_one_process_and_two_give_the_same_report(report, tmp_path):
     """The sections are shared among processes (``jobs``); the numbers do not depend on it."""
     from magswim.reproduce import run_reproduction

@@ -18,6 +18,7 @@ def _run(args, env, timeout=900):
                           capture_output=True, text=True, timeout=timeout)
 
 
+@pytest.mark.slow
 def test_warmup_leaves_nothing_for_the_main_job_to_compile(tmp_path):
     cache = tmp_path / "cache"
     cache.mkdir()

@@ -15,6 +15,7 @@ from magswim.fields import classic
 from magswim.presets import PAPER, paper_swimmer
 
 
+@pytest.mark.slow
 def test_stability_matches_api(tmp_path):
     r = CliRunner().invoke(main, ["stability", "--out", str(tmp_path)])
     assert r.exit_code == 0, r.output
@@ -25,6 +26,7 @@ def test_stability_matches_api(tmp_path):
     assert d["paper"]["paper"] == pytest.approx(list(PAPER.floquet_multipliers))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, files", [
     (["basins", "--n", "5", "--periods", "15"], ["basins.png", "limit_cycles.png"]),
     (["design", "sweep", "--n", "5", "--periods", "8"], ["design_sweep.png"]),

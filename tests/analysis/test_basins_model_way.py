@@ -4,6 +4,7 @@ fold beyond the model's range are marked, the others reach the orbit ``floquet``
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from magswim.analysis import basins, floquet, phase_portrait
 from magswim.fields import classic
@@ -12,6 +13,7 @@ from magswim.plotting.analysis import plot_basins
 from magswim.presets import PAPER, paper_swimmer
 
 
+@pytest.mark.slow
 def test_nonlocal_basins_mark_folding_starts_and_find_the_orbit():
     sw = paper_swimmer().replace(hydrodynamics=SlenderBody(PAPER.viscosity, PAPER.link_radius))
     u = classic(PAPER.b0, PAPER.omega)

@@ -321,6 +321,7 @@ def test_nonlocal_sweep_above_a_wall():
         steady_displacement(0.1, 0.2, hydro="sbt", wall_gap=0.01)
 
 
+@pytest.mark.slow
 def test_nonlocal_cells_with_a_cargo():
     """The "sbt" sweep with a spherical cargo (in L_1, interacting with the links): as the
     sphere shrinks the cells approach the cargo-free ones, the gap closing like the radius

@@ -446,6 +446,7 @@ def test_cli_refuses_a_remote_host_without_allow_remote(tmp_path):
 # ------------------------------------------------------------------------------ slow clients
 
 
+@pytest.mark.slow
 def test_a_stuck_browser_holds_up_neither_the_loop_nor_other_browsers():
     pytest.importorskip("starlette")
     ws_client = pytest.importorskip("websockets.sync.client")
@@ -581,6 +582,7 @@ def _url_from(proc, timeout: float = 120.0) -> str:
     raise AssertionError(f"no dashboard URL; stderr: {proc.stderr.read()}")
 
 
+@pytest.mark.slow
 def test_cli_run_with_the_dashboard_stops_from_it(tmp_path):
     pytest.importorskip("starlette")
     for attempt in range(2):

@@ -235,6 +235,7 @@ def test_dropped_replies_fault_and_go_safe(emulator: RoboClawEmulator, coils: Co
     assert health["state"] == "fault"
 
 
+@pytest.mark.slow
 def test_success_resets_the_failure_count(emulator: RoboClawEmulator, coils: CoilDriver) -> None:
     coils.arm(LIMITS)
     coils.set_duty(0.2, 0.2)
@@ -320,6 +321,7 @@ def test_corrupted_replies_are_retried_then_fault(emulator: RoboClawEmulator) ->
         coils.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("failures", [1, 3])
 @pytest.mark.parametrize("fault", ["silence", "disconnect"])
 def test_lost_controller_ends_at_zero_within_period_plus_timeout(

@@ -401,6 +401,7 @@ def test_late_ack_after_the_reply_timeout_is_accepted(peer: RawPeer) -> None:
         link.close()
 
 
+@pytest.mark.slow
 def test_late_ack_sweep_across_the_timeout_never_faults(peer: RawPeer) -> None:
     # 20 trials with the ACK of a duty command from prompt to late.  A dense band leaves the
     # peer T - 5 ms .. T + 10 ms after the command arrived, and T -+ T / 4 on either side of
@@ -664,6 +665,7 @@ def test_driver_survives_n_minus_1_failed_transactions(peer: RawPeer, n: int) ->
         driver.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [2, 3])
 def test_driver_faults_after_n_failed_transactions(peer: RawPeer, n: int) -> None:
     events = Events()

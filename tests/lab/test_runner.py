@@ -346,6 +346,7 @@ def test_ctrl_c_and_sigterm_stop_safely(tmp_path, sig, ready):
         assert emu.duties == (0.0, 0.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ready", POINTS[2:])
 def test_kill_leaves_a_readable_record_and_the_controller_stops(tmp_path, ready):
     with RoboClawEmulator(resistance=2.0, inductance=5e-3) as emu:

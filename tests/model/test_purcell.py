@@ -328,6 +328,7 @@ def test_asymmetric_swimmer_centred_square_drifts_sideways():
     assert abs(x) > 1e-2 * SCALE
 
 
+@pytest.mark.slow
 def test_square_gait_reverses_direction_at_large_amplitude():
     """Published qualitative result: for Purcell's square gait the direction of net motion
     reverses at large stroke amplitudes (found numerically by Becker, Koehler & Stone, J. Fluid

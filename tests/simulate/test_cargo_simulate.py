@@ -69,6 +69,7 @@ def test_rft_swimmer_with_cargo_against_direct_integration(end):
     assert np.abs(free.q[-1, :2] - ref[:2]).max() > 0.1 * travelled
 
 
+@pytest.mark.slow
 def test_nonlocal_swimmer_with_an_interacting_cargo_against_direct_integration():
     cargo = hydro.Cargo(3e-4, MU, points=48)
     plain = paper_swimmer()

@@ -81,6 +81,7 @@ def test_rft_model_gives_bit_identical_trajectories():
 
 
 # ------------------------------------------------------------------ (b) N = 2, table + compiled
+@pytest.mark.slow
 def test_two_link_slender_body_against_direct_integration():
     sw = _sb()
     tr = simulate(sw, FIELD, (0.0, 3 * T), np.zeros(4))
@@ -160,6 +161,7 @@ def test_the_table_is_cached_per_lengths_and_model():
 
 
 # ------------------------------------------------------------------ (c) N = 3, scipy, direct
+@pytest.mark.slow
 def test_three_links_through_scipy_against_direct_integration():
     p = paper_swimmer()
     L = PAPER.link_length

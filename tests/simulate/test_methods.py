@@ -193,6 +193,7 @@ def _default_scenarios():
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(_default_scenarios()))
 def test_the_compiled_default_is_as_accurate_as_the_scipy_default_it_replaced(case):
     """simulate()'s default is Dop853(rtol=1e-10, atol=1e-12). Against a tight reference

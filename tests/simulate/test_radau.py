@@ -116,6 +116,7 @@ def test_the_one_link_closed_form_is_the_kernels_motion():
                                        rate], rtol=1e-13, atol=0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("amplitude", [0.01, -2.0])
 def test_fixed_steps_converge_at_order_5(amplitude):
     # stops every T/m and a loose tolerance: every step is one gap, none rejected, so the error
@@ -319,6 +320,7 @@ def filament40():
     return sw, u, ts, ref
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rtol", [1e-6, 1e-9])
 def test_the_40_link_filament_agrees_with_scipy_radau(filament40, rtol):
     # one period from rest (the stiff transient included: the bending modes relax at up to
@@ -425,6 +427,7 @@ def test_the_chain_path_where_magnetic_torques_destabilise_and_on_passive_joints
     assert np.abs(r.q[-1, 2:] - q0[2:]).max() > 1.0
 
 
+@pytest.mark.slow
 def test_a_batch_equals_the_single_runs():
     sws = [magnetic_filament(6, sperm_number=sp, magnetoviscous=mn)
            for sp, mn in ((3.0, 1.0), (4.0, 0.5), (2.0, 2.0))]

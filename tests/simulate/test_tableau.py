@@ -118,6 +118,7 @@ def _fixed(tab):
     return t, c
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tab, scipy_method", [(DOP853, "DOP853"), (DOPRI5, "RK45")],
                          ids=["dop853", "dopri5"])
 def test_fixed_steps_reproduce_scipys_public_integrator(tab, scipy_method):

@@ -9,6 +9,7 @@ import pytest
 from magswim.design import sweep_magnetizations
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scheduler", ["serial", "processes"])
 def test_design_sweep_on_a_store_equals_the_in_memory_sweep(tmp_path, scheduler):
     # 6 x 9 cells in lockstep tiles of 4 x 4; the chunks asked for (2, 5) are aligned with the
@@ -89,6 +90,7 @@ def test_stability_map_of_nonlocal_swimmers_through_sweeps(tmp_path):
         multiplier_cells(0.1, 2.0, cargo_radius=0.1, wall_gap=1.0)
 
 
+@pytest.mark.slow
 def test_multiplier_cells_of_rft_swimmers_with_a_cargo():
     """The stability map's cells with a Stokes sphere under RFT (analysis.groups): the leading
     multiplier equals central differences of an independent model's period map

@@ -82,6 +82,7 @@ _KILL_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_sweep_killed_with_sigkill_resumes_to_the_same_result(tmp_path, backend):
     """SIGKILL the sweeping process mid-run; the rerun computes only the missing chunks and
@@ -203,6 +204,7 @@ def test_bad_input_fails_early_and_leaves_results_intact(tmp_path):
     assert {p: p.stat().st_mtime_ns for p in (store / "chunks").iterdir()} == stamp
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_a_value_error(tmp_path):
     # the test environment has the cluster extra (dask.distributed)
     store = tmp_path / "s.npz"
@@ -225,6 +227,7 @@ def test_dask_local_cluster_matches_serial(tmp_path):
     np.testing.assert_array_equal(_arr(res, "v"), v)
 
 
+@pytest.mark.slow
 def test_real_tcp_scheduler_with_a_separate_worker_process(tmp_path):
     """A Dask scheduler and a worker started as their own processes (as on a cluster), reached
     only through its ``tcp://`` address; the result equals the serial one."""
