@@ -24,7 +24,8 @@ import math
 import numpy as np
 import pytest
 
-from magswim.geometry import Loop, line_integral, stokes_integral, synthesize_loop
+from magswim.geometry import Loop, black_loop, line_integral, stokes_integral, synthesize_loop
+from magswim.model.kinematics import mobility_dense
 
 
 @pytest.fixture(scope="module")
@@ -94,13 +95,37 @@ def test_classic_input_reproduces_red_loop(reports):
         assert run.y_over_x < 1e-6
 
 
+def _dense_line_integral(points, swimmer):
+    """oint J dtheta [m] by the trapezoid rule on a periodic sampling ``points (M, 2)`` [rad]
+    (spectrally accurate for a smooth loop), with ``J = P H^-1`` from the dense reference solve
+    of the force balance (:func:`magswim.model.kinematics.mobility_dense`, an implementation
+    independent of the O(N) sweep and of the curl J quadrature) and the tangent from the
+    samples' FFT."""
+    m = len(points)
+    k = np.fft.fftfreq(m, d=1.0 / m)
+    dth = np.fft.ifft(1j * k[:, None] * np.fft.fft(points, axis=0), axis=0).real
+    G, _ = mobility_dense(points, swimmer)
+    J = np.einsum("mij,mjk->mik", G[:, :2], np.linalg.inv(G[:, 2:]))
+    return np.einsum("mij,mj->i", J, dth) * (2 * math.pi / m)
+
+
+def _red_samples(m):
+    """[G] eq. 9 sampled at s = (k + 0.3) 2 pi / m (off the samples where theta1 = theta2)."""
+    s = (np.arange(m) + 0.3) * 2 * math.pi / m
+    return np.stack([0.35 * np.sin(s - 1.817), 0.53 * np.sin(s - 0.7186)], -1)
+
+
 def test_black_loop_direction_and_magnitude(reports):
-    """Record of the measured black-loop motion: along -X_w, 0.0586 L1 per cycle (the paper says
-    'along X_w' without a sign)."""
-    d = reports["black"].stokes_per_cycle / reports["black"].swimmer.lengths[0]
-    assert d[0] == pytest.approx(-0.05860846, rel=1e-6)
-    assert reports["red"].stokes_per_cycle[0] / reports["red"].swimmer.lengths[0] == \
-        pytest.approx(0.11511499, rel=1e-6)
+    """The black loop moves along -X_w (the paper says 'along X_w' without a sign), the red one
+    along +X_w; both Stokes integrals against the dense line integral, whose error is estimated
+    by halving its samples (spectral convergence: the finer one is far better than that)."""
+    for name, samples in (("black", lambda m: black_loop().samples(m)), ("red", _red_samples)):
+        r = reports[name]
+        fine, coarse = (_dense_line_integral(samples(m), r.swimmer)[0] for m in (4096, 2048))
+        err = abs(fine - coarse)
+        assert err < 1e-12 * abs(fine)
+        assert r.stokes_per_cycle[0] == pytest.approx(fine, abs=10 * err + 1e-11 * abs(fine))
+    assert reports["black"].stokes_per_cycle[0] < 0 < reports["red"].stokes_per_cycle[0]
 
 
 def test_symmetry_explains_zero_y(sw):
@@ -123,7 +148,6 @@ def test_reports_serialise(reports):
 def test_synthesize_loop_from_file_dimensionless(tmp_path):
     """The CLI path: a loop file and a dimensionless swimmer (L1 = 1, omega = 1); the field
     amplitude defaults to the one giving Mn_1 = 0.1."""
-    from magswim.geometry import black_loop
     from magswim.model import Swimmer
 
     p = tmp_path / "loop.csv"
@@ -132,7 +156,9 @@ def test_synthesize_loop_from_file_dimensionless(tmp_path):
     r = synthesize_loop(str(p), swimmer=sw, omega=1.0, periods=2)
     assert r.b0 == pytest.approx(1.0)  # Mn_1 = 0.1 = m_t,1 B0 with from_groups' scales
     assert r.displacement.max_difference < 1e-6
-    assert r.stokes_per_cycle[0] == pytest.approx(-0.05860846, rel=1e-6)  # J: geometry only
+    # J = P H^-1 depends on the geometry only: the dense line integral on this swimmer
+    ref = _dense_line_integral(black_loop().samples(4096), sw)[0]
+    assert r.stokes_per_cycle[0] == pytest.approx(ref, rel=1e-9)
     json.dumps(r.to_dict())
 
 
