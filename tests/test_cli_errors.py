@@ -25,8 +25,10 @@ import click
 import pytest
 from click.testing import CliRunner
 
-import magswim.cli as cli
+import magswim.cli.running as cli_running
 from magswim.cli import main
+from magswim.cli.analysis import _branch_end
+from magswim.cli.outputs import _Outputs
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -121,7 +123,7 @@ def test_bad_input_is_one_line_exit_2_before_any_work(tmp_path, monkeypatch, arg
     def no_bar(*a, **k):
         raise AssertionError("a progress bar was started for bad input")
 
-    monkeypatch.setattr(cli, "_progress_bar", no_bar)
+    monkeypatch.setattr(cli_running, "_progress_bar", no_bar)
     monkeypatch.chdir(tmp_path)
     out = tmp_path / "out"
     extra = [] if args == ["nosuch"] else ["--out", str(out)]
@@ -234,7 +236,7 @@ def test_a_failure_while_writing_leaves_no_partial_outputs(tmp_path, monkeypatch
 
 
 def test_outputs_are_renamed_into_place_at_the_end(tmp_path):
-    outs = cli._Outputs(tmp_path / "a" / "b")
+    outs = _Outputs(tmp_path / "a" / "b")
     assert not (tmp_path / "a").exists()  # nothing is created before the first output
     with outs:
         p = outs.path("x.json")
@@ -242,7 +244,7 @@ def test_outputs_are_renamed_into_place_at_the_end(tmp_path):
         assert p.parent == tmp_path / "a" / "b" and p.name.startswith(".x.partial-")
         assert p.suffix == ".json" and not (tmp_path / "a" / "b" / "x.json").exists()
     assert os.listdir(tmp_path / "a" / "b") == ["x.json"]
-    with pytest.raises(KeyboardInterrupt), cli._Outputs(tmp_path / "c") as outs:
+    with pytest.raises(KeyboardInterrupt), _Outputs(tmp_path / "c") as outs:
         outs.path("y.png").write_text("half")
         raise KeyboardInterrupt
     assert not (tmp_path / "c").exists()
@@ -584,7 +586,7 @@ def test_continue_reports_why_the_branch_ended_without_calling_it_a_failure(tmp_
 
     br = SimpleNamespace(values=np.array([0.6, 0.32]),
                          message="corrector failed with ds < ds_min = 1e-06")
-    text = cli._branch_end(br, "Mn_1", "-", 40, 0.05, 2.0)
+    text = _branch_end(br, "Mn_1", "-", 40, 0.05, 2.0)
     assert "failed" not in text and text.startswith("the branch ends at Mn_1 = 0.32")
     r = CliRunner().invoke(main, ["continue", "--points", "6", "--out", str(tmp_path)])
     assert r.exit_code == 0, r.output
