@@ -18,6 +18,7 @@ frames): 0.0068 mm and 0.0011 rad RMS.  The asserted budgets leave about 3x marg
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 import cv2
@@ -30,15 +31,14 @@ from magswim.lab.tracking import (
     PixelCalibration,
     Pose,
     Tracker,
-    _hist_stats,
     annotate,
-    benchmark_tracking,
     demo_trajectory,
     static_background,
     track_camera,
     track_frames,
     write_annotated_video,
 )
+from magswim.lab.tracking.segmentation import _hist_stats
 
 SCALE = 1e4  # px/m
 FPS = 30.0
@@ -391,7 +391,16 @@ def test_tracker_validation() -> None:
         Tracker([1e-3], 1e-3, cal, noise_floor_sigmas=float("nan"))
 
 
+def _benchmark_tracking(**kwargs):
+    """``benchmark_tracking`` of ``benchmarks/bench_tracking.py`` (loaded by path)."""
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_tracking.py"
+    spec = importlib.util.spec_from_file_location("bench_tracking", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.benchmark_tracking(**kwargs)
+
+
 def test_benchmark_path_runs() -> None:
-    stats = benchmark_tracking(n_frames=20)
+    stats = _benchmark_tracking(n_frames=20)
     assert stats["lost"] == 0 and stats["fps"] > 0
     assert stats["position_rms_m"] < POS_RMS and stats["angle_rms_rad"] < ANG_RMS
