@@ -28,8 +28,9 @@ Behaviour, following the RoboClaw user manual:
   :meth:`~RoboClawEmulator.release_estop` clears it; the outputs stay at zero until the
   next duty command.
 
-Supported commands: 14, 15, 21, 24, 32, 33, 34, 49 and 90 (see
-:mod:`magswim.lab.roboclaw`).
+Supported commands: 14, 15, 21, 24, 32, 33, 34, 49 and 90.  Command numbers, data
+lengths, scales and status bits come from :mod:`magswim.lab.roboclaw.protocol`, the
+module the driver uses, so the two can not disagree (importing it needs no pyserial).
 
 Clock: everything that is *experiment* time -- the coil physics, the serial timeout,
 the timestamps of received packets, the E-stop schedule -- reads one
@@ -96,6 +97,22 @@ from typing import TextIO
 
 from ._crc import crc16_ccitt
 from .clock import Clock, as_clock
+from .roboclaw.protocol import (
+    ACK,
+    ADDRESS_MAX,
+    ADDRESS_MIN,
+    CURRENT_LSB,
+    DUTY_MAX,
+    FIRMWARE_MAX_BYTES,
+    INTER_BYTE_TIMEOUT,
+    READ_DATA_BYTES,
+    SERIAL_TIMEOUT_LSB,
+    SERIAL_TIMEOUT_MAX,
+    VOLTAGE_LSB,
+    WRITE_DATA_BYTES,
+    Command,
+    StatusFlag,
+)
 
 __all__ = [
     "CoilModel",
@@ -113,17 +130,22 @@ Emulator-specific: the manual's status table has no serial-timeout bit, so an un
 bit (outside the error mask ``0x0000FFFF``) was chosen.  Cleared by the next duty
 command."""
 
-STATUS_E_STOP = 0x0000_0001
+STATUS_E_STOP = int(StatusFlag.E_STOP)
 """Status bit of a latched E-stop (the manual's ``E-Stop``, ``StatusFlag.E_STOP``)."""
 
-_DUTY_FULL_SCALE = 32767
-_ACK = b"\xff"
+_ACK = bytes((ACK,))
+_VOLT_COUNTS = round(1 / VOLTAGE_LSB)
+"""Counts per volt of the battery-voltage reply (10)."""
+_TIMEOUT_COUNTS = round(1 / SERIAL_TIMEOUT_LSB)
+"""Counts per second of the serial-timeout setting (10)."""
+_VOLTAGE_MAX = 0xFFFF / _VOLT_COUNTS
+"""Largest battery voltage an unsigned 16-bit reply can carry, volts (6553.5)."""
+_FIRMWARE_MAX_CHARS = FIRMWARE_MAX_BYTES - 2
+"""Longest firmware text, characters (its ``"\\n\\0"`` terminator excluded)."""
 
-# Write commands: number -> data bytes between the command byte and the CRC.
-_WRITE_DATA_LEN = {14: 1, 32: 2, 33: 2, 34: 4}
-_DUTY_COMMANDS = frozenset({32, 33, 34})
-# Read commands: request is [address, command] only.
-_READ_COMMANDS = frozenset({15, 21, 24, 49, 90})
+_DUTY_COMMANDS = frozenset({Command.DUTY_M1, Command.DUTY_M2, Command.DUTY_M1M2})
+# Write commands: WRITE_DATA_BYTES (data bytes between the command byte and the CRC).
+# Read commands: READ_DATA_BYTES; the request is [address, command] only.
 
 _MAX_REPLY_DELAY = 10.0
 """Longest reply delay accepted, seconds."""
@@ -255,31 +277,39 @@ class RoboClawEmulator:
     def __init__(
         self,
         *,
-        address: int = 0x80,
+        address: int = ADDRESS_MIN,
         resistance: float | Sequence[float] = 2.0,
         inductance: float | Sequence[float] = 5e-3,
         battery_voltage: float = 24.0,
         firmware: str = "USB Roboclaw 2x15a v4.2.8 (magswim emulator)",
         serial_timeout: float = 0.0,
-        inter_byte_timeout: float = 0.010,
+        inter_byte_timeout: float = INTER_BYTE_TIMEOUT,
         poll_interval: float = 0.001,
         clock: Clock | None = None,
         seed: int | None = None,
     ) -> None:
-        if not (isinstance(address, int) and 0x80 <= address <= 0x87):
-            raise ValueError(f"address={address!r} is out of range; allowed range is 0x80..0x87")
+        if not (isinstance(address, int) and ADDRESS_MIN <= address <= ADDRESS_MAX):
+            raise ValueError(
+                f"address={address!r} is out of range; allowed range is "
+                f"{ADDRESS_MIN:#04x}..{ADDRESS_MAX:#04x}"
+            )
         rs, ls = _pair("resistance", resistance), _pair("inductance", inductance)
         self._models = (CoilModel(rs[0], ls[0]), CoilModel(rs[1], ls[1]))
-        if not (math.isfinite(battery_voltage) and 0 <= battery_voltage <= 6553.5):
+        if not (math.isfinite(battery_voltage) and 0 <= battery_voltage <= _VOLTAGE_MAX):
             raise ValueError(
-                f"battery_voltage={battery_voltage!r} is out of range; allowed range is 0..6553.5"
+                f"battery_voltage={battery_voltage!r} is out of range; allowed range is "
+                f"0..{_VOLTAGE_MAX}"
             )
         text = firmware.encode("ascii") + b"\n\x00"
-        if len(text) > 48:
-            raise ValueError(f"firmware text is {len(firmware)} characters; at most 46 allowed")
-        if not 0 <= serial_timeout <= 25.5:
+        if len(text) > FIRMWARE_MAX_BYTES:
             raise ValueError(
-                f"serial_timeout={serial_timeout!r} is out of range; allowed range is 0..25.5 s"
+                f"firmware text is {len(firmware)} characters; "
+                f"at most {_FIRMWARE_MAX_CHARS} allowed"
+            )
+        if not 0 <= serial_timeout <= SERIAL_TIMEOUT_MAX:
+            raise ValueError(
+                f"serial_timeout={serial_timeout!r} is out of range; allowed range is "
+                f"0..{SERIAL_TIMEOUT_MAX} s"
             )
         if not 0 < inter_byte_timeout < 1:
             raise ValueError(f"inter_byte_timeout={inter_byte_timeout!r} must be in (0, 1) s")
@@ -309,7 +339,7 @@ class RoboClawEmulator:
         self._started_at = t0
         self._channels = [_Channel(self._models[0], t0), _Channel(self._models[1], t0)]
         self._duty_raw = [0, 0]
-        self._timeout_units = round(serial_timeout * 10)
+        self._timeout_units = round(serial_timeout * _TIMEOUT_COUNTS)
         self._status = 0
         self._last_valid = t0
         self._timed_out = False
@@ -667,7 +697,7 @@ class RoboClawEmulator:
     def serial_timeout(self) -> float:
         """Serial timeout in force, seconds (0 = disabled)."""
         with self._lock:
-            return self._timeout_units / 10
+            return self._timeout_units / _TIMEOUT_COUNTS
 
     @property
     def status(self) -> int:
@@ -797,7 +827,7 @@ class RoboClawEmulator:
 
     def _timeout_deadline(self) -> float:
         """First float ``t`` with ``t - last_valid >= timeout``."""
-        timeout = self._timeout_units / 10
+        timeout = self._timeout_units / _TIMEOUT_COUNTS
         t = self._last_valid + timeout
         while t - self._last_valid < timeout:
             t = math.nextafter(t, math.inf)
@@ -858,13 +888,13 @@ class RoboClawEmulator:
         if len(buf) < 2:
             return
         command = buf[1]
-        if command in _READ_COMMANDS:
+        if command in READ_DATA_BYTES:
             raw = bytes(buf)
             buf.clear()
             self._accept(t, command, b"", raw)
             self._send(self._read_reply(command, t, raw))
-        elif command in _WRITE_DATA_LEN:
-            n_data = _WRITE_DATA_LEN[command]
+        elif command in WRITE_DATA_BYTES:
+            n_data = WRITE_DATA_BYTES[command]
             if len(buf) < 2 + n_data + 2:
                 return
             raw = bytes(buf)
@@ -895,37 +925,37 @@ class RoboClawEmulator:
         self._channels[index].set_duty(_fraction(raw), t, self._v_batt)
 
     def _execute_write(self, command: int, data: bytes, t: float) -> None:
-        if command == 14:
+        if command == Command.SET_SERIAL_TIMEOUT:
             self._timeout_units = data[0]
             return
         if command in _DUTY_COMMANDS and self._estop:
             return  # acknowledged, but the outputs stay off while E-stop is latched
-        if command == 32:
+        if command == Command.DUTY_M1:
             (m1,) = struct.unpack(">h", data)
             self._set_duty(0, m1, t)
-        elif command == 33:
+        elif command == Command.DUTY_M2:
             (m2,) = struct.unpack(">h", data)
             self._set_duty(1, m2, t)
-        elif command == 34:
+        elif command == Command.DUTY_M1M2:
             m1, m2 = struct.unpack(">hh", data)
             self._set_duty(0, m1, t)
             self._set_duty(1, m2, t)
         self._status &= ~STATUS_SERIAL_TIMEOUT
 
     def _read_reply(self, command: int, t: float, request: bytes) -> bytes:
-        if command == 49:
+        if command == Command.READ_MOTOR_CURRENTS:
             counts = []
             for channel in self._channels:
                 amps = channel.advance(t, self._v_batt)
-                counts.append(max(-32768, min(32767, round(amps / 0.01))))
+                counts.append(max(-32768, min(32767, round(amps / CURRENT_LSB))))
             data = struct.pack(">hh", *counts)
-        elif command == 24:
-            data = struct.pack(">H", round(self._v_batt * 10))
-        elif command == 90:
+        elif command == Command.READ_MAIN_BATTERY_VOLTAGE:
+            data = struct.pack(">H", round(self._v_batt * _VOLT_COUNTS))
+        elif command == Command.READ_STATUS:
             data = struct.pack(">I", self._status_word())
-        elif command == 15:
+        elif command == Command.READ_SERIAL_TIMEOUT:
             data = bytes((self._timeout_units,))
-        else:  # 21
+        else:  # Command.READ_FIRMWARE_VERSION
             data = self._firmware
         return data + crc16_ccitt(request + data).to_bytes(2, "big")
 
@@ -991,7 +1021,7 @@ class RoboClawEmulator:
 
 
 def _fraction(raw: int) -> float:
-    return max(-1.0, min(1.0, raw / _DUTY_FULL_SCALE))
+    return max(-1.0, min(1.0, raw / DUTY_MAX))
 
 
 def _status_bits(bits: int) -> int:
@@ -1147,8 +1177,9 @@ def _build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--address",
         type=lambda s: int(s, 0),
-        default=0x80,
-        help="packet-serial address, 0x80..0x87 (default 0x80)",
+        default=ADDRESS_MIN,
+        help=f"packet-serial address, {ADDRESS_MIN:#04x}..{ADDRESS_MAX:#04x} "
+        f"(default {ADDRESS_MIN:#04x})",
     )
     parser.add_argument(
         "--resistance", type=float, default=2.0, help="coil resistance, ohm (default 2)"
