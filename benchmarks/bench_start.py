@@ -57,11 +57,11 @@ def bench_fresh_process(report):
 def bench_lean_path(report):
     from magswim.presets import get_preset
     from magswim.simulate import Dop853, kernels, simulate
-    from magswim.simulate.api import _time_grid
+    from magswim.simulate._problem import time_grid
 
     s = get_preset("paper-translation", periods=1)
     sw, f, ts, q0 = s.swimmer, s.field, s.t_span, np.asarray(s.q0, float)
-    stops, save, switch = _time_grid(ts, None, f.period, f.switch_times(*ts), 200, 1001)
+    stops, save, switch = time_grid(ts, None, f.period, f.switch_times(*ts), 200, 1001)
     par = np.ascontiguousarray(sw.packed())
     terms = np.ascontiguousarray(f.terms)
     tt, tb = (np.ascontiguousarray(a) for a in f.tables)

@@ -202,7 +202,7 @@ def test_links_folding_mid_run_is_a_failure_not_bad_input(tmp_path, monkeypatch,
                                                           code, words):
     # TableRangeError is a ValueError (a start beyond the table is bad input) and an
     # IntegrationError (reached during the run): only the first is exit 2
-    from magswim.simulate.hydro import TableRangeError
+    from magswim.simulate.dynamics import TableRangeError
 
     def folds(*args, **kwargs):
         raise TableRangeError("the links folded", during_run=during_run)

@@ -183,3 +183,71 @@ def test_allowed_forms_pass(tmp_path):
         "from . import _core\nfrom ._core import x\nfrom .. import __version__\n"
         "import numpy as np\n")
     assert violations(src) == []
+
+
+# ------------------------------------------------------------------ inside a unit: no circle
+def _module_of(parts: list[str], src: Path) -> str | None:
+    """The magswim module that the import target ``parts`` names: ``a.b.c`` when
+    ``a/b/c.py`` exists, the package ``a.b`` (its ``__init__``) when ``a/b`` is a directory,
+    else the target without its last part (an imported name)."""
+    for cut in (len(parts), len(parts) - 1):
+        if cut <= 0:
+            return None
+        p = src.joinpath(*parts[:cut])
+        if p.with_suffix(".py").exists() or p.is_dir():
+            return ".".join(parts[:cut])
+    return None
+
+
+def module_cycles(src: Path) -> list[list[str]]:
+    """Circles of imports between the modules of one unit (every import form counts, those
+    inside functions too): each as the list of modules along it."""
+    graph: dict[str, set[str]] = {}
+    for f in sorted(src.rglob("*.py")):
+        rel = f.relative_to(src).with_suffix("")
+        parts = list(rel.parts)
+        me = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        unit = parts[0]
+        graph.setdefault(me, set())
+        for kind, target, _ in imports(f, src):
+            if kind != "own" or not target or target[0] != unit:
+                continue
+            mod = _module_of(target, src)
+            if mod is not None and mod != me:
+                graph[me].add(mod)
+    cycles, state, stack = [], {}, []
+
+    def visit(n: str) -> None:
+        state[n] = 1
+        stack.append(n)
+        for m in sorted(graph.get(n, ())):
+            if state.get(m) == 1:
+                cycles.append(stack[stack.index(m):] + [m])
+            elif m not in state:
+                visit(m)
+        stack.pop()
+        state[n] = 2
+
+    for n in sorted(graph):
+        if n not in state:
+            visit(n)
+    return cycles
+
+
+def test_no_circle_inside_a_unit():
+    found = module_cycles(SRC)
+    assert not found, "\n".join(" -> ".join(c) for c in found)
+
+
+def test_a_circle_inside_a_unit_is_caught(tmp_path):
+    src = tmp_path / "magswim"
+    (src / "simulate").mkdir(parents=True)
+    (src / "__init__.py").write_text("")
+    (src / "simulate" / "__init__.py").write_text("from .api import run\n")
+    (src / "simulate" / "api.py").write_text("from .trajectory import T\n")
+    (src / "simulate" / "trajectory.py").write_text(
+        "def f():\n    from .api import run\n")
+    (src / "simulate" / "kernels.py").write_text("from . import api\n")
+    found = [" -> ".join(c) for c in module_cycles(src)]
+    assert "simulate.api -> simulate.trajectory -> simulate.api" in found, found
+    assert len(found) == 1, found

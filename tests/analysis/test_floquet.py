@@ -435,7 +435,7 @@ def test_floquet_batch_marks_a_sample_whose_links_fold():
     that sample is returned unconverged (NaN orbit and multipliers, the reason in its
     classification) and the other samples are those of a run without it."""
     from magswim.analysis import floquet_batch, harmonic_rotating, slender_group_swimmers
-    from magswim.simulate.hydro import TableRangeError
+    from magswim.simulate.dynamics import TableRangeError
 
     fld = harmonic_rotating(1.0, 1.0)
     fold, ok = slender_group_swimmers([0.02, 0.4], [0.005, 0.8], wall_gap=1.0)

@@ -5,7 +5,7 @@ References: the same swimmer integrated one field at a time by ``simulate`` (the
 be the same runs on the shared grid); the compiled RFT O(N) mobility sweep
 (:mod:`magswim.model.kernels`) against the dense resistance solve of the model way, on an RFT
 swimmer whose cargo is too small to matter (1e-15 m: 1e-12 of the chain's drag); the two-link
-table's velocity (:func:`magswim.simulate.hydro.velocity`) for a nonlocal swimmer.
+table's velocity (:func:`magswim.simulate.dynamics.velocity`) for a nonlocal swimmer.
 """
 
 from __future__ import annotations
@@ -19,8 +19,7 @@ from magswim import hydro
 from magswim.fields.program import classic, constant
 from magswim.model import kinematics as K
 from magswim.presets import PAPER, paper_swimmer
-from magswim.simulate import Dop853, IntegrationError, simulate, simulate_batch
-from magswim.simulate import hydro as shydro
+from magswim.simulate import Dop853, IntegrationError, dynamics, simulate, simulate_batch
 from magswim.simulate.api import STATUS_MODEL_FAILED
 
 SB = hydro.SlenderBody(PAPER.viscosity, PAPER.link_radius)
@@ -96,7 +95,7 @@ def test_nonlocal_mobility_matches_the_tables_velocity():
     rng = np.random.default_rng(1)
     th = _angles(rng)
     u = rng.normal(size=(th.shape[0], 2)) * PAPER.b0
-    v = shydro.velocity(th, u, sw)
+    v = dynamics.velocity(th, u, sw)
     np.testing.assert_allclose(K.rhs(th, u, sw), v, rtol=0, atol=1e-9 * np.abs(v).max())
     H = K.H_matrix(th, sw)
     assert H.shape == (th.shape[0], 2, 2)

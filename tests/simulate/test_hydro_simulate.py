@@ -1,4 +1,4 @@
-"""``simulate`` with the swimmer's hydrodynamics (:mod:`magswim.simulate.hydro`).
+"""``simulate`` with the swimmer's hydrodynamics (:mod:`magswim.simulate.nonlocal_path`).
 
 References, all independent of the code under test:
 
@@ -35,11 +35,12 @@ from magswim.simulate import (
     IntegrationError,
     Radau5,
     Scipy,
+    dynamics,
     load_trajectory,
+    nonlocal_path,
     simulate,
     simulate_batch,
 )
-from magswim.simulate import hydro as shydro
 
 SB = hydro.SlenderBody(PAPER.viscosity, PAPER.link_radius)
 T = 2 * math.pi / PAPER.omega
@@ -88,7 +89,7 @@ def test_two_link_slender_body_against_direct_integration():
     assert tr.info["method"] == "dop853"
     assert tr.info["hydro_path"] == "two-link table, compiled"
     assert tr.info["hydrodynamics"] == repr(SB)
-    assert tr.info["hydro_table"]["max_error"] <= shydro.TABLE_TOL
+    assert tr.info["hydro_table"]["max_error"] <= dynamics.TABLE_TOL
     ref = _direct(sw, SB, 3 * T, np.zeros(4))
     L = PAPER.link_length
     # relative to the distance travelled (about 0.3 link lengths) and to the angles
@@ -101,12 +102,12 @@ def test_two_link_slender_body_against_direct_integration():
 
 def test_compiled_right_hand_side_matches_the_table():
     sw = _sb(paper_swimmer(m_n=[0.3, -0.2]))
-    table = shydro.two_link_table(sw)
+    table = dynamics.two_link_table(sw)
     rng = np.random.default_rng(3)
     th = rng.uniform(-3.0, 3.0, (40, 2))
     th[:, 1] = th[:, 0] + rng.uniform(-2.7, 2.7, 40)
     B = rng.normal(size=(40, 2)) * PAPER.b0
-    tq = shydro.link_torques(th, B, sw)
+    tq = dynamics.link_torques(th, B, sw)
     want = table.velocity(th, tq)
     geo = np.array([1.0 / table.phi_max, sw.lengths[0], 0.0, 0.0])
     mom = np.stack([sw.moments_t, sw.moments_n])
@@ -115,9 +116,9 @@ def test_compiled_right_hand_side_matches_the_table():
         f = constant(*B[i])
         system = (table.coefficients, geo, mom, f.terms, *f.tables, np.zeros(3),
                   np.zeros((3, 10)), np.empty((4, 4)))
-        shydro._two_link_rhs_call(system, 0.0, np.r_[0.0, 0.0, th[i]], dy)
+        nonlocal_path._two_link_rhs_call(system, 0.0, np.r_[0.0, 0.0, th[i]], dy)
         np.testing.assert_allclose(dy, want[i], rtol=0, atol=1e-13 * np.abs(want[i]).max())
-    np.testing.assert_allclose(shydro.velocity(th, B, sw), want, rtol=0, atol=0)
+    np.testing.assert_allclose(dynamics.velocity(th, B, sw), want, rtol=0, atol=0)
 
 
 def test_springs_and_normal_moments_against_direct_integration():
@@ -154,9 +155,9 @@ def test_progress_chunks_give_the_same_motion():
 
 def test_the_table_is_cached_per_lengths_and_model():
     sw = _sb()
-    t1 = shydro.two_link_table(sw)
-    assert shydro.two_link_table(sw.replace(magnetization=2 * sw.magnetization)) is t1
-    other = shydro.two_link_table(_sb(model=hydro.SlenderBody(PAPER.viscosity, 0.2e-3)))
+    t1 = dynamics.two_link_table(sw)
+    assert dynamics.two_link_table(sw.replace(magnetization=2 * sw.magnetization)) is t1
+    other = dynamics.two_link_table(_sb(model=hydro.SlenderBody(PAPER.viscosity, 0.2e-3)))
     assert other is not t1
 
 
@@ -233,7 +234,7 @@ def test_rft_only_paths_refuse_with_one_line():
 def test_trajectory_q_dot_is_never_silently_rft():
     sw = _sb()
     tr = simulate(sw, FIELD, (0.0, 0.1 * T), np.zeros(4))
-    want = shydro.velocity(tr.theta, tr.u, sw)
+    want = dynamics.velocity(tr.theta, tr.u, sw)
     try:
         got = tr.q_dot
     except ValueError as exc:  # today: packed() refuses (trajectory.py uses the RFT rhs)

@@ -112,11 +112,11 @@ def translational_resistance(theta, swimmer: Swimmer) -> np.ndarray:
     per unit velocity: by resistive force theory (``sum_i L_i (xi_t t t^T + xi_n n n^T)``), or
     for a swimmer that goes the model's way (a nonlocal model, a cargo) the translational block
     of its resistance (the cargo included): the two-link table that ``simulate`` integrates
-    (:func:`magswim.simulate.hydro.two_link_table`) for N = 2, else
+    (:func:`magswim.simulate.dynamics.two_link_table`) for N = 2, else
     :meth:`magswim.model.Swimmer.resistance`."""
     if not swimmer.is_local:
         if swimmer.n_links == 2:
-            from ..simulate.hydro import two_link_table
+            from ..simulate.dynamics import two_link_table
 
             return two_link_table(swimmer).resistance(theta)[..., :2, :2]
         return swimmer.resistance(theta)[..., :2, :2]
@@ -180,7 +180,7 @@ def efficiency(trajectory: Trajectory, period: float | None = None, *, cycle: in
     if sw.is_local:
         theta_dot = rhs(th, u, sw)[:, 2:]
     else:  # the swimmer's own (nonlocal) hydrodynamics
-        from ..simulate.hydro import velocity
+        from ..simulate.dynamics import velocity
 
         theta_dot = velocity(th, u, sw)[:, 2:]
     power = np.einsum("mi,mi->m", generalized_forces(th, u, sw), theta_dot)

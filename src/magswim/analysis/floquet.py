@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -497,7 +498,7 @@ def stroboscopic_map(
 # ---------------------------------------------------------------------------- Newton
 def floquet_batch(
     swimmers: Swimmer | Sequence[Swimmer],
-    fields: FieldProgram | list[FieldProgram],
+    fields: FieldProgram | Sequence[FieldProgram],
     theta_guess=None,
     *,
     t0: float = 0.0,
@@ -552,7 +553,7 @@ def floquet_batch(
         points).
     on_failure : {"raise", "nan"}
         A model-way sample whose simulation fails (e.g. its links fold beyond the two-link
-        table's range, :class:`magswim.simulate.hydro.TableRangeError`) raises (the default),
+        table's range, :class:`magswim.simulate.dynamics.TableRangeError`) raises (the default),
         or is returned unconverged with NaN orbit and multipliers and ``classification``
         ``"failed: <the reason>"``, the others kept (the stability maps' cells). The compiled
         RFT batch does not fail this way.
@@ -841,15 +842,16 @@ def _floquet_nonlocal(swimmer: Swimmer, field: FieldProgram, theta_guess=None, *
     ``S`` by :func:`magswim.simulate.simulate` (the swimmer's own model), its Jacobian by
     central differences (step :data:`FD_STEP`), Newton as for RFT swimmers, and ``log_det =
     int tr Df dt`` on the orbit from central differences of the model's velocity
-    (:func:`magswim.simulate.hydro.velocity`) with the periodic trapezoidal rule, so that a
+    (:func:`magswim.simulate.dynamics.velocity`) with the periodic trapezoidal rule, so that a
     multiplier below the differences' resolution comes from Liouville's formula."""
     from ..simulate import Dop853, simulate
-    from ..simulate.hydro import velocity
+    from ..simulate.dynamics import velocity
 
     t0 = _validate_common(t0, rtol, atol)
     require_int("transient_periods", transient_periods, ge=0)
     require_int("max_iter", max_iter, ge=1)
-    T = float(field.period if period is None else period)
+    # (with no period given, a field without one makes float(None) raise a TypeError here)
+    T = float(cast(float, field.period if period is None else period))
     if not T or not math.isfinite(T):
         raise ValueError("period must be given: the field program has no period")
     n = swimmer.n_links

@@ -38,6 +38,7 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
@@ -105,7 +106,7 @@ def paper_choice() -> tuple[float, float]:
 
 
 def __getattr__(name: str):
-    # ``PAPER_CHOICE`` (the former pasted constant) is now computed on first access
+    # ``PAPER_CHOICE`` is computed on first access
     if name == "PAPER_CHOICE":
         return paper_choice()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
@@ -321,7 +322,7 @@ def _lighthill(q, u, sw: Swimmer, disp, T: float) -> np.ndarray:
     cells' swimmers ``(B,)`` and displacements ``disp (B, 2)``."""
     from ..analysis.efficiency import generalized_forces, translational_resistance
     from ..model.kinematics import rhs
-    from ..simulate.hydro import velocity
+    from ..simulate.dynamics import velocity
 
     th = np.swapaxes(q[..., 2:], 0, 1)  # (M, B, 2): grid first, so the swimmers broadcast
     uu = np.broadcast_to(u[:, None, :], (*th.shape[:2], 2))
@@ -345,9 +346,10 @@ def steady_displacement(c1, c2, *, drag_ratio: float = 0.5, transient_periods: i
     c2 = np.asarray(c2, float)
     shape = np.broadcast_shapes(c1.shape, c2.shape)
     check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
-    kw = {"transient_periods": transient_periods, "tol": tol, "harmonics": False,
-          "rtol": 1e-10, "atol": 1e-12}
+    kw: dict[str, Any] = {"transient_periods": transient_periods, "tol": tol,
+                          "harmonics": False, "rtol": 1e-10, "atol": 1e-12}
     b1, b2 = np.broadcast_to(c1, shape), np.broadcast_to(c2, shape)
+    sw: Swimmer | list[Swimmer]
     if is_single(hydro, cargo_radius):  # one swimmer per cell, solved in turn (no batching)
         sw = group_swimmers(b1, b2, hydro=hydro, drag_ratio=drag_ratio, wall_gap=wall_gap,
                             cargo_radius=cargo_radius, cargo_end=cargo_end)
@@ -565,19 +567,17 @@ def sweep_magnetizations(
     hydro : {"rft", "sbt"}
         Resistive force theory at ``drag_ratio`` (the paper's), or nonlocal slender-body
         hydrodynamics (:data:`HYDRO_MODELS`: links of aspect ratio :data:`SBT_ASPECT_RATIO`,
-        each cell simulated on its own through the shared two-link table; about 4 ms for
-        12 periods).
+        each cell simulated on its own through the shared two-link table).
     wall_gap : float, optional
         A wall this far below the swimming plane [L_1] (``hydro="sbt"`` only; > the links'
         radius ``1 / SBT_ASPECT_RATIO``).
     cargo_radius : float, optional
         Every cell carries an unmagnetised spherical cargo of this radius [L_1] (in ``(0,
         CARGO_RADIUS_MAX]``, and at most half of ``wall_gap``), touching the end link at
-        ``cargo_end`` (:class:`magswim.hydro.Cargo`; one shared table, built once, about
-        0.3 s with ``"sbt"``). With ``"sbt"`` it interacts with the links and the wall; with
-        ``"rft"`` it is a Stokes sphere and the links get the drag of slender links of aspect
-        ratio :data:`SBT_ASPECT_RATIO` in its fluid (:func:`magswim.analysis.group_swimmers`),
-        each cell simulated on its own.
+        ``cargo_end`` (:class:`magswim.hydro.Cargo`; one shared table, built once). With ``"sbt"``
+        it interacts with the links and the wall; with ``"rft"`` it is a Stokes sphere and the
+        links get the drag of slender links of aspect ratio :data:`SBT_ASPECT_RATIO` in its fluid
+        (:func:`magswim.analysis.group_swimmers`), each cell simulated on its own.
     cargo_end : {"tail", "head"}
         Beyond link 2 (``"tail"``) or before link 1 (``"head"``).
     rtol, atol : float
@@ -605,12 +605,13 @@ def sweep_magnetizations(
         raise ValueError(f"no grid cell satisfies the ratio constraint 1/{r:g} <= c2/c1 <= {r:g}"
                          f" (c1 in [{c1.min():g}, {c1.max():g}], c2 in [{c2.min():g}, "
                          f"{c2.max():g}])")
-    static = {"drag_ratio": float(drag_ratio), "periods": int(periods), "rtol": float(rtol),
-              "atol": float(atol), "hydro": hydro,
-              "wall_gap": None if wall_gap is None else float(wall_gap)}
+    static: dict[str, Any] = {"drag_ratio": float(drag_ratio), "periods": int(periods),
+                              "rtol": float(rtol), "atol": float(atol), "hydro": hydro,
+                              "wall_gap": None if wall_gap is None else float(wall_gap)}
     if cargo_radius is not None:  # (only then: stores of sweeps without a cargo stay valid)
         static.update(cargo_radius=float(cargo_radius), cargo_end=cargo_end)
-    nonlocal_kw = {"wall_gap": wall_gap, "cargo_radius": cargo_radius, "cargo_end": cargo_end}
+    nonlocal_kw: dict[str, Any] = {"wall_gap": wall_gap, "cargo_radius": cargo_radius,
+                                   "cargo_end": cargo_end}
     if store is not None or scheduler is not None:
         from .. import sweeps
 

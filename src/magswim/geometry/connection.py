@@ -84,7 +84,7 @@ def _link_params(theta, swimmer: Swimmer, n_required: int | None = None):
     return th, L, xt * L, xn * L, tuple(batch)
 
 
-def _j2_core(th1, th2, L1, L2, ct1, ct2, cn1, cn2, want_curl: bool):
+def _j2_core(th1, th2, L1, L2, ct1, ct2, cn1, cn2, *, want_curl: bool):
     """Closed-form J (and curl J) for N = 2 on broadcastable arrays (no validation)."""
     c1, s1 = np.cos(th1), np.sin(th1)
     c2, s2 = np.cos(th2), np.sin(th2)
@@ -126,7 +126,7 @@ def _j2_core(th1, th2, L1, L2, ct1, ct2, cn1, cn2, want_curl: bool):
     return j1x, j1y, j2x, j2y, cx, cy
 
 
-def _split2(theta, swimmer):
+def _split2(theta, swimmer) -> tuple[tuple[np.ndarray, ...], tuple[int, ...]]:
     th, L, ct, cn, batch = _link_params(theta, swimmer, n_required=2)
     return (th[..., 0], th[..., 1], L[..., 0], L[..., 1], ct[..., 0], ct[..., 1], cn[..., 0],
             cn[..., 1]), batch
@@ -167,13 +167,13 @@ def J_and_curl(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray]:
 
 def _J_and_curl_nonlocal(theta, swimmer: Swimmer) -> tuple[np.ndarray, np.ndarray]:
     """:func:`J_and_curl` of a two-link swimmer that goes the model's way (a nonlocal model, a
-    cargo): from the swimmer's two-link table (:func:`magswim.simulate.hydro.two_link_table`,
+    cargo): from the swimmer's two-link table (:func:`magswim.simulate.dynamics.two_link_table`,
     the resistance ``simulate`` integrates), ``J = -R_pp^-1 R_ptheta`` and its exact derivatives
     ``dJ/dtheta_k = -R_pp^-1 (dR_ptheta/dtheta_k + dR_pp/dtheta_k J)`` from the table's
     differentiated Chebyshev series (:meth:`magswim.hydro.TwoLinkTable.resistance_derivatives`).
     Where the joint angle (modulo 2 pi) is beyond the table's range (a nonlocal swimmer folded
     onto itself) ``J`` and ``curl J`` are NaN."""
-    from ..simulate.hydro import two_link_table
+    from ..simulate.dynamics import two_link_table
 
     if swimmer.n_links != 2:
         raise ValueError(f"this function needs a swimmer with N = 2 links, got N = "

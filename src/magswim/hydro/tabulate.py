@@ -69,7 +69,7 @@ def _clenshaw_many(coef, x, out):
 def table_velocity(coef, x, c1, s1, L1, tq1, tq2, acc, a, out):
     """``q_dot = R^{-1} (0, 0, tq1, tq2)`` of a two-link chain from its table, for one state;
     compiled code only (inlined into its caller: :meth:`TwoLinkTable.velocity_into` and the
-    compiled integrator of :mod:`magswim.simulate.hydro`).
+    compiled integrator of :mod:`magswim.simulate.nonlocal_path`).
 
     Parameters
     ----------

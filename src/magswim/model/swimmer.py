@@ -31,6 +31,8 @@ from . import kernels
 from .drag import slender_body_drag
 
 if TYPE_CHECKING:  # the models are imported on first use (see _hydro)
+    from numpy.typing import ArrayLike
+
     from ..hydro import RFT, Cargo, SlenderBody
 
 __all__ = ["Swimmer", "DimensionlessGroups"]
@@ -105,7 +107,7 @@ class Swimmer:
     hydrodynamics : None, magswim.hydro.RFT or magswim.hydro.SlenderBody
         The hydrodynamic model (a strategy object of :mod:`magswim.hydro`):
 
-        * ``None`` (default): resistive force theory with ``xi_t``, ``xi_n`` (as before).
+        * ``None`` (default): resistive force theory with ``xi_t``, ``xi_n``.
         * ``RFT(xi_t, xi_n, wall=None)``: resistive force theory with the model's coefficients,
           which become the swimmer's ``xi_t``, ``xi_n`` (``(N,)`` arrays [Pa s]); giving
           different ``xi_t`` or ``xi_n`` as well is refused. A wall-corrected ``RFT`` is local
@@ -115,7 +117,7 @@ class Swimmer:
           :meth:`packed` and everything built on it (:mod:`magswim.model.kinematics`,
           :func:`magswim.simulate.simulate_batch`, the analyses) refuse such a swimmer, and
           :func:`magswim.simulate.simulate` integrates it with the model
-          (:mod:`magswim.simulate.hydro`). ``xi_t``, ``xi_n`` are then *reference* values
+          (:mod:`magswim.simulate.nonlocal_path`). ``xi_t``, ``xi_n`` are then *reference* values
           used only as scales (:meth:`groups`, :meth:`viscous_time`): by default the local
           free-space slender-body coefficients of each link
           (:func:`magswim.hydro.slender_body_coefficients` at ``L_i / a_i``). Such a swimmer
@@ -139,12 +141,26 @@ class Swimmer:
     magnetization: np.ndarray
     m_t: np.ndarray
     m_n: np.ndarray
-    xi_t: np.ndarray | None = None
-    xi_n: np.ndarray | None = None
+    if TYPE_CHECKING:  # never None once built: __post_init__ resolves them (from the model)
+        xi_t: np.ndarray
+        xi_n: np.ndarray
+    else:
+        xi_t: np.ndarray | None = None
+        xi_n: np.ndarray | None = None
     stiffness: np.ndarray = field(default_factory=lambda: np.zeros(1))
     rest_angles: np.ndarray = field(default_factory=lambda: np.zeros(1))
     hydrodynamics: RFT | SlenderBody | None = None
     cargo: Cargo | None = None
+
+    if TYPE_CHECKING:
+        # the constructor the dataclass generates, as it is called: array-likes (and None for
+        # the drag a model gives), which __post_init__ stores as validated float arrays
+        def __init__(self, lengths: ArrayLike, volumes: ArrayLike, magnetization: ArrayLike,
+                     m_t: ArrayLike, m_n: ArrayLike, xi_t: ArrayLike | None = None,
+                     xi_n: ArrayLike | None = None, stiffness: ArrayLike = ...,
+                     rest_angles: ArrayLike = ...,
+                     hydrodynamics: RFT | SlenderBody | None = None,
+                     cargo: Cargo | None = None) -> None: ...
 
     def __post_init__(self) -> None:
         lengths = as_float_array("lengths", self.lengths, ndim_min=1)
@@ -338,8 +354,8 @@ class Swimmer:
                 "Swimmer.packed() (the compiled RFT kernels of magswim.model and everything built "
                 "on them) supports resistive force theory only; this swimmer has "
                 f"hydrodynamics={self.hydrodynamics!r} (integrate it with "
-                "magswim.simulate.simulate, which uses the model; magswim.simulate.hydro.velocity "
-                "gives its q_dot)")
+                "magswim.simulate.simulate, which uses the model; "
+                "magswim.simulate.dynamics.velocity gives its q_dot)")
         n = self.n_links
         shape = (*self.batch_shape, kernels.NPAR, n)
         par = np.zeros(shape)
@@ -545,8 +561,8 @@ class Swimmer:
         A model adds the key ``"hydrodynamics"``: ``{"model": "RFT", "xi_t", "xi_n", "wall"}``
         or ``{"model": "SlenderBody", "viscosity", "radius", "points_per_link", "profile",
         "wall", "blob_factor"}`` with ``"wall"`` None or ``{"gap": ...}`` (SI); a cargo adds
-        ``"cargo"`` (:meth:`magswim.hydro.Cargo.to_dict`). Without either the dict is as
-        before (no such keys).
+        ``"cargo"`` (:meth:`magswim.hydro.Cargo.to_dict`); without either, neither key is
+        present.
         """
         out = {name: np.asarray(getattr(self, name)).tolist() for name in _ARRAY_FIELDS}
         if self.hydrodynamics is not None:

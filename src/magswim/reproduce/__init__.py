@@ -15,19 +15,21 @@ The package, in three parts:
   ``report.md`` and ``report.html`` from it;
 * :mod:`.sections`: the sections, grouped by the paper's sections, in the report's order
   (:data:`SECTIONS`);
-* :mod:`.scheduler`: the sections' :class:`Context`, running them in turn or shared among
-  processes by their cost (:data:`SECTION_COST`), progress, and :func:`run_reproduction`, the
-  entry point that ``magswim reproduce`` calls.
+* :mod:`.context`: the :class:`Context` a section computes in;
+* :mod:`.scheduler`: running the sections in turn or shared among processes by their cost
+  (:data:`SECTION_COST`), progress, and :func:`run_reproduction`, the entry point that
+  ``magswim reproduce`` calls.
 
-Every public name is importable from here, as when this was one module.
+Every public name is importable from here.
 """
 
 from __future__ import annotations
 
+from .context import Context
 from .report import BASES, TOLERANCES, Comparison, Figure, Section
 from .report import row as row
 from .scheduler import SECTION_COST as SECTION_COST
-from .scheduler import Context, run_reproduction
+from .scheduler import run_reproduction
 from .sections import SECTIONS
 from .sections import section_design as section_design
 from .sections import section_floquet as section_floquet
@@ -38,7 +40,6 @@ from .sections import section_trajectories as section_trajectories
 from .sections import section_translation as section_translation
 from .sections import section_turning as section_turning
 
-# as in the former single module; the other public names above (``name as name``) are
-# re-exported beside it
+# the other public names above (``name as name``) are re-exported beside these
 __all__ = ["Comparison", "Figure", "Section", "Context", "run_reproduction", "SECTIONS",
            "BASES", "TOLERANCES"]

@@ -1,4 +1,4 @@
-"""Running the report: the sections' context, their sharing among processes, and the entry point.
+"""Running the report: the sections' sharing among processes, and the entry point.
 
 :func:`run_reproduction` (what ``magswim reproduce`` calls) runs every section of
 :data:`~magswim.reproduce.sections.SECTIONS`, each with a fresh :class:`Context`: in turn in the
@@ -16,36 +16,16 @@ import platform
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import __version__
+from .context import Context
 from .report import BASES, TOLERANCES, Section
 from .sections import SECTIONS
 from .writing import write_report
 
-
-@dataclass
-class Context:
-    """What a section computes in: the output folder for its figures, quick mode, and a cache
-    (the paper's swimmer on its cycle) that the sections of one :func:`_run_sections` call
-    share."""
-
-    out: Path
-    quick: bool
-    cache: dict = field(default_factory=dict)
-
-    def savefig(self, fig, name: str) -> str:
-        import matplotlib.pyplot as plt
-
-        path = self.out / name
-        fig.savefig(path, dpi=90 if self.quick else 120)
-        plt.close(fig)
-        return name
-
-
-#: warm wall time of each section [s] (full report, 2-core machine): how the sections are
-#: shared among processes
+#: warm wall time of each section [s] in a full report: how the sections are shared among
+#: processes
 SECTION_COST = {"section_geometry": 3.3, "section_design": 3.1, "section_translation": 1.2,
                 "section_trajectories": 0.9, "section_floquet": 0.7,
                 "section_limit_cycles": 0.6, "section_turning": 0.3,

@@ -12,6 +12,7 @@ import base64
 import html
 import json
 from pathlib import Path
+from typing import cast
 
 from .._json import jsonable
 from .report import BASES, Comparison, Section
@@ -41,9 +42,10 @@ def _difference_text(r: Comparison) -> str:
         return ""
 
     if isinstance(r.relative_difference, list) or isinstance(r.absolute_difference, list):
-        n = len(r.relative_difference or r.absolute_difference)
-        rel = r.relative_difference or [None] * n
-        ab = r.absolute_difference or [None] * n
+        # a comparison of lists has lists (or None) in both differences (report.row)
+        n = len(cast(list, r.relative_difference or r.absolute_difference))
+        rel = cast(list, r.relative_difference or [None] * n)
+        ab = cast(list, r.absolute_difference or [None] * n)
         return ", ".join(one(a, b) for a, b in zip(rel, ab, strict=True))
     return one(r.relative_difference, r.absolute_difference)
 

@@ -1,5 +1,5 @@
 """Integration in chunks of stops with progress reports (shared by :func:`simulate` and the
-nonlocal path, :mod:`magswim.simulate.hydro`)."""
+nonlocal path, :mod:`magswim.simulate.nonlocal_path`)."""
 
 from __future__ import annotations
 

@@ -11,23 +11,31 @@ Absolute tolerances: the position components are scaled by the first link's leng
 
 Hydrodynamics: swimmers with resistive force theory (``Swimmer.hydrodynamics`` None or an
 :class:`magswim.hydro.RFT`) take the compiled RFT paths above; :func:`simulate` hands a swimmer
-with ``hydrodynamics=SlenderBody(...)`` to :func:`magswim.simulate.hydro.simulate_nonlocal`
+with ``hydrodynamics=SlenderBody(...)`` to :func:`magswim.simulate.nonlocal_path.simulate_nonlocal`
 (two-link table and compiled ``Dop853``/``Dopri5`` for N = 2, ``Scipy`` methods for any N), and
 :func:`simulate_batch` refuses such swimmers.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .._validate import as_float_array, require_choice, require_finite, require_int
+from .._validate import require_choice, require_int
 from ..fields.program import FieldProgram, stack_tables
 from ..model.swimmer import Swimmer
 from ._chunks import in_chunks
+from ._problem import (
+    DEFAULT_BATCH_METHOD,
+    DEFAULT_METHOD,
+    check_q0,
+    kernel_array,
+    result,
+    shared_grid,
+    stops_and_atol,
+)
 from .methods import (
     METHOD_NAMES,
     RK4,
@@ -45,90 +53,6 @@ from .trajectory import BatchTrajectory, Trajectory
 
 __all__ = ["METHOD_NAMES", "Scipy", "Dopri5", "Dop853", "RK4", "Radau5", "Method", "simulate",
            "simulate_batch", "IntegrationError"]
-
-DEFAULT_METHOD = Dop853()
-"""The default of :func:`simulate`: compiled DOP853 at ``rtol = 1e-10``, ``atol = 1e-12``."""
-DEFAULT_BATCH_METHOD = Dopri5()
-"""The default of :func:`simulate_batch`: compiled Dormand-Prince 5(4), each sample on its
-own, at ``rtol = 1e-10``, ``atol = 1e-12``."""
-
-
-def _time_grid(t_span, save_at, period, switches, points_per_period: int, n_default: int):
-    """Stops for the integrators (saved times, period boundaries, the field's switches), the
-    mask of stops that are saved (the requested times and the period boundaries) and the mask of
-    stops that are switches: ``(stops (S,), save (S,) bool, switch (S,) bool)``."""
-    ts = as_float_array("t_span", t_span)
-    if ts.shape != (2,):
-        raise ValueError(f"t_span must be (t0, t1), got shape {ts.shape}")
-    require_finite("t_span", ts)
-    t0, t1 = float(ts[0]), float(ts[1])
-    if not t1 > t0:
-        raise ValueError(f"t_span must satisfy t1 > t0, got ({t0}, {t1})")
-    if save_at is None:
-        if period:
-            n = max(2, int(math.ceil((t1 - t0) / period * points_per_period)) + 1)
-        else:
-            n = n_default
-        save = np.linspace(t0, t1, n)
-    else:
-        save = as_float_array("save_at", save_at, ndim_min=1)
-        require_finite("save_at", save)
-        if save.ndim != 1 or np.any(np.diff(save) <= 0):
-            raise ValueError("save_at must be a strictly increasing 1-D array of times")
-        if save[0] < t0 - 1e-12 or save[-1] > t1 + 1e-12:
-            raise ValueError(f"save_at must lie within t_span ({t0}, {t1}), got "
-                             f"[{save[0]}, {save[-1]}]")
-    wanted = save
-    bounds = np.zeros(0)
-    if period:
-        k = np.arange(0, math.floor((t1 - t0) / period + 1e-9) + 1)
-        bounds = t0 + k * period
-        if save_at is None:
-            wanted = np.concatenate([save, bounds])
-    bps = np.asarray(switches, dtype=float).reshape(-1)
-    bps = bps[(bps > t0) & (bps < t1)]
-    stops = np.unique(np.concatenate([[t0, t1], wanted, bounds, bps]))
-    stops = stops[(stops >= t0) & (stops <= t1)]
-    keep = np.concatenate([[True], np.diff(stops) > 1e-12 * max(1.0, abs(t1))])
-    stops = stops[keep]
-    idx = np.clip(np.searchsorted(stops, wanted), 0, len(stops) - 1)
-    idx_l = np.clip(idx - 1, 0, len(stops) - 1)
-    best = np.where(np.abs(stops[idx_l] - wanted) < np.abs(stops[idx] - wanted), idx_l, idx)
-    save_mask = np.zeros(stops.shape, dtype=bool)
-    save_mask[best] = True
-    # a switch merged with a nearby stop (within the 1e-12 above) marks that stop; the last
-    # stop counts as one (a term may end there: the last step sees the field before it)
-    switch_mask = np.zeros(stops.shape, dtype=bool)
-    if bps.size:
-        near = np.abs(stops[:, None] - bps[None, :]) <= 1e-12 * np.maximum(1.0, np.abs(stops))[
-            :, None]
-        switch_mask = near.any(axis=1)
-    switch_mask[-1] = True
-    return stops, save_mask, switch_mask
-
-
-def _kernel_array(a) -> np.ndarray:
-    """A writable, C-contiguous float64 copy for the compiled kernels."""
-    return np.array(a, dtype=float, order="C", copy=True)
-
-
-def _check_q0(q0, n_links: int, batch: int | None = None) -> np.ndarray:
-    q = as_float_array("q0", q0, ndim_min=1)
-    require_finite("q0", q)
-    if q.shape[-1] != n_links + 2:
-        raise ValueError(
-            f"q0 must have N+2 = {n_links + 2} entries (x, y, theta_1..theta_N), got {q.shape}"
-        )
-    if batch is None:
-        if q.ndim != 1:
-            raise ValueError(f"q0 must be a 1-D state for simulate(), got shape {q.shape}")
-        return q.copy()
-    q = np.broadcast_to(q, (batch, n_links + 2)) if q.ndim == 1 else q
-    if q.shape != (batch, n_links + 2):
-        raise ValueError(f"q0 must have shape ({batch}, {n_links + 2}) or ({n_links + 2},), "
-                         f"got {q.shape}")
-    return np.array(q, dtype=float, order="C")  # writable copy (one numba signature)
-
 
 def simulate(
     swimmer: Swimmer,
@@ -149,7 +73,7 @@ def simulate(
     swimmer : Swimmer
         A single parameter set (``batch_shape == ()``); use :func:`simulate_batch` for many.
         With ``hydrodynamics=SlenderBody(...)`` the call goes to
-        :func:`magswim.simulate.hydro.simulate_nonlocal` (methods ``Dop853``/``Dopri5`` for
+        :func:`magswim.simulate.nonlocal_path.simulate_nonlocal` (methods ``Dop853``/``Dopri5`` for
         N = 2 through the tabulated resistance, ``Scipy`` for any N; the others are refused).
     field : FieldProgram
         ``u(t)`` [T].
@@ -158,8 +82,7 @@ def simulate(
     method : Method or str, optional
         A method object (:class:`Dop853`, :class:`Dopri5`, :class:`RK4`, :class:`Scipy`) or a
         registry name (:data:`METHOD_NAMES`). Default :data:`DEFAULT_METHOD`, the compiled
-        ``Dop853(rtol=1e-10, atol=1e-12)`` (as accurate as the scipy DOP853 at the same
-        tolerances that was the default before, see ``tests/simulate/test_methods.py``).
+        ``Dop853(rtol=1e-10, atol=1e-12)``.
     save_at : (M,) array, optional
         Output times [s]; by default ``points_per_period`` per field period (or 1001 points),
         which include the period boundaries ``t0 + k T``. The period boundaries and the field's
@@ -181,8 +104,8 @@ def simulate(
     if not isinstance(swimmer, Swimmer):
         raise ValueError(f"swimmer must be a Swimmer, got {type(swimmer).__name__}")
     if not swimmer.is_local:
-        # nonlocal hydrodynamics (SlenderBody): the model's own path, magswim.simulate.hydro
-        from .hydro import simulate_nonlocal
+        # nonlocal hydrodynamics (SlenderBody): the model's own path, magswim.simulate.nonlocal_path
+        from .nonlocal_path import simulate_nonlocal
 
         return simulate_nonlocal(swimmer, field, t_span, q0, method=method, save_at=save_at,
                                  points_per_period=points_per_period, events=events,
@@ -196,15 +119,16 @@ def simulate(
         raise ValueError(f"field must be a FieldProgram, got {type(field).__name__}")
     m = resolve_method(method, DEFAULT_METHOD)
     require_int("points_per_period", points_per_period, ge=2)
-    q = _check_q0(q0, swimmer.n_links)
+    q = check_q0(q0, swimmer.n_links)
     if events is not None and not m.supports_events:
         raise ValueError("events are supported with Scipy methods only")
-    stops, save_mask, switch_mask, atol_vec = _stops_and_atol(
+    stops, save_mask, switch_mask, atol_vec = stops_and_atol(
         swimmer, field, t_span, save_at, points_per_period, m)
     # writable C-contiguous copies: the compiled kernels then see one type signature whatever
     # the caller passed (read-only views would trigger extra compilations)
-    problem = Problem(q, stops, save_mask, switch_mask, _kernel_array(swimmer.packed()),
-                      _kernel_array(field.terms), *(_kernel_array(a) for a in field.tables),
+    tab_t, tab_b = field.tables
+    problem = Problem(q, stops, save_mask, switch_mask, kernel_array(swimmer.packed()),
+                      kernel_array(field.terms), kernel_array(tab_t), kernel_array(tab_b),
                       atol_vec, events)
     info: dict = m.describe()
     tic = time.perf_counter()
@@ -216,29 +140,7 @@ def simulate(
                                save_mask, progress)
     info.update(stats)
     info["wall_s"] = time.perf_counter() - tic
-    return _trajectory(out, stops[save_mask], swimmer, field, info)
-
-
-def _stops_and_atol(swimmer: Swimmer, field: FieldProgram, t_span, save_at,
-                    points_per_period: int, m: Method):
-    """The stop grid of one swimmer's run (:func:`_time_grid` with the field's period and
-    switches) and the scaled absolute tolerances: ``(stops, save, switch, atol (N+2,))``."""
-    ts_ = as_float_array("t_span", t_span)
-    stops, save_mask, switch_mask = _time_grid(
-        t_span, save_at, field.period,
-        field.switch_times(*ts_) if ts_.shape == (2,) else [], points_per_period, 1001,
-    )
-    atol_vec = np.full(swimmer.n_links + 2, m.atol_value)
-    atol_vec[:2] *= swimmer.lengths[0]
-    return stops, save_mask, switch_mask, atol_vec
-
-
-def _trajectory(out: np.ndarray, t_out: np.ndarray, swimmer: Swimmer, field: FieldProgram,
-                info: dict) -> Trajectory:
-    """The result of a run, refused when the state blew up."""
-    if not np.all(np.isfinite(out)):
-        raise IntegrationError("non-finite state: check the field and swimmer parameters")
-    return Trajectory(t=t_out, q=out, u=field(t_out), swimmer=swimmer, field=field, info=info)
+    return result(out, stops[save_mask], swimmer, field, info)
 
 
 def simulate_batch(
@@ -262,9 +164,9 @@ def simulate_batch(
         ``fields`` is a list or ``q0`` has B rows. A swimmer that goes the model's way
         (:attr:`magswim.model.Swimmer.is_local` False: a ``SlenderBody`` model or a cargo; it is
         single) runs its B (field, initial state) samples one after another through
-        :func:`magswim.simulate.hydro.simulate_nonlocal` (its methods: ``method`` None picks that
-        path's default, the compiled two-link table for N = 2); ``stats`` then holds -1 for
-        counts the method does not report.
+        :func:`magswim.simulate.nonlocal_path.simulate_nonlocal` (its methods: ``method`` None
+        picks that path's default, the compiled two-link table for N = 2); ``stats`` then holds
+        -1 for counts the method does not report.
     fields : FieldProgram or list of B FieldProgram
         A shared program, or one per sample (each compiled to the same number of terms after
         padding).
@@ -314,10 +216,10 @@ def simulate_batch(
     m = resolve_method(method, DEFAULT_BATCH_METHOD)
     # shared time grid: period boundaries when every field has the same period, and every
     # field's switching times
-    stops, save_mask, switch_mask = _shared_grid(flist, t_span, save_at, points_per_period)
+    stops, save_mask, switch_mask = shared_grid(flist, t_span, save_at, points_per_period)
     n_links = swimmers.n_links
-    q = _check_q0(q0, n_links, B)
-    par = _kernel_array(np.broadcast_to(swimmers.packed(), (B, 7, n_links)))
+    q = check_q0(q0, n_links, B)
+    par = kernel_array(np.broadcast_to(swimmers.packed(), (B, 7, n_links)))
     terms, tab_t, tab_b = stack_tables(flist, B)
     n = n_links + 2
     atol_vec = np.full(n, m.atol_value)
@@ -343,16 +245,6 @@ def simulate_batch(
                            stats=stats, info=info)
 
 
-def _shared_grid(flist: list, t_span, save_at, points_per_period: int):
-    """The batch's shared time grid: period boundaries when every field has the same period,
-    and every field's switching times."""
-    ts_ = as_float_array("t_span", t_span)
-    periods = {f.period for f in flist}
-    period = periods.pop() if len(periods) == 1 else None
-    sws = np.concatenate([f.switch_times(*ts_) for f in flist]) if ts_.shape == (2,) else []
-    return _time_grid(t_span, save_at, period, sws, points_per_period, 201)
-
-
 #: ``stats[:, 0]`` of a model-way sample (:func:`simulate_batch` of a nonlocal or cargo swimmer)
 #: that failed with ``on_failure="nan"`` (its message is in ``info["failures"]``).
 STATUS_MODEL_FAILED = 10
@@ -362,12 +254,12 @@ def _batch_model_way(swimmer: Swimmer, flist: list, t_span, q0, B: int, method, 
                      points_per_period: int, progress, on_failure: str) -> BatchTrajectory:
     """:func:`simulate_batch` of a swimmer that goes the model's way (a nonlocal model or a
     cargo; single by construction): the B (field, initial state) samples one after another
-    through :func:`magswim.simulate.hydro.simulate_nonlocal` on the shared output times (for
+    through :func:`magswim.simulate.nonlocal_path.simulate_nonlocal` on the shared output times (for
     N = 2 every sample reuses the swimmer's one two-link table)."""
-    from .hydro import simulate_nonlocal
+    from .nonlocal_path import simulate_nonlocal
 
-    stops, save_mask, _ = _shared_grid(flist, t_span, save_at, points_per_period)
-    q = _check_q0(q0, swimmer.n_links, B)
+    stops, save_mask, _ = shared_grid(flist, t_span, save_at, points_per_period)
+    q = check_q0(q0, swimmer.n_links, B)
     t_out = stops[save_mask]
     out = np.empty((B, t_out.size, swimmer.n_links + 2))
     stats = np.zeros((B, 4), dtype=np.int64)

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +42,7 @@ class Trajectory:
     u: np.ndarray
     swimmer: Swimmer
     field: FieldProgram
-    info: dict = field(default_factory=dict)
+    info: dict = dataclasses.field(default_factory=dict)
 
     @property
     def position(self) -> np.ndarray:
@@ -56,9 +57,9 @@ class Trajectory:
     @property
     def q_dot(self) -> np.ndarray:
         """``(M, N+2)`` velocities from the swimmer's model at the output times (exact, not
-        differenced; a nonlocal swimmer's from :func:`magswim.simulate.hydro.velocity`)."""
+        differenced; a nonlocal swimmer's from :func:`magswim.simulate.dynamics.velocity`)."""
         if not self.swimmer.is_local:
-            from .hydro import velocity
+            from .dynamics import velocity
 
             return velocity(self.theta, self.u, self.swimmer)
         return rhs(self.theta, self.u, self.swimmer)
@@ -174,7 +175,7 @@ class BatchTrajectory:
     swimmers: Swimmer
     fields: list
     stats: np.ndarray
-    info: dict = field(default_factory=dict)
+    info: dict = dataclasses.field(default_factory=dict)
 
     def __len__(self) -> int:
         return self.q.shape[0]

@@ -22,8 +22,8 @@ from .stability import section_floquet
 from .swimming import section_limit_cycles, section_translation
 
 if TYPE_CHECKING:
+    from ..context import Context
     from ..report import Section
-    from ..scheduler import Context
 
 __all__ = ["SECTIONS", "section_design", "section_floquet", "section_geometry",
            "section_hydrodynamics", "section_limit_cycles", "section_trajectories",

@@ -13,7 +13,7 @@ from ...presets import PAPER, paper_swimmer
 from ...simulate.api import Dop853, simulate
 
 if TYPE_CHECKING:
-    from ..scheduler import Context
+    from ..context import Context
 
 
 # the paper's notation for the field, with its numbers and units
@@ -51,6 +51,7 @@ def _steady(ctx: Context):
         sw = paper_swimmer()
         u = classic(PAPER.b0, PAPER.omega)
         T = u.period
+        assert T is not None  # classic() is periodic
         n = _steady_periods(ctx)
         tr = simulate(sw, u, (0, n * T), np.zeros(4), method=Dop853(rtol=1e-10, atol=1e-12),
                       points_per_period=200)

@@ -12,7 +12,7 @@ import numpy as np
 from ..report import TOLERANCES, Figure, Section, row
 
 if TYPE_CHECKING:
-    from ..scheduler import Context
+    from ..context import Context
 
 
 def section_design(ctx: Context) -> Section:

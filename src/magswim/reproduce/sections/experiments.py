@@ -15,7 +15,7 @@ from ...simulate.api import Dop853, simulate
 from ..report import TOLERANCES, Figure, Section, row
 
 if TYPE_CHECKING:
-    from ..scheduler import Context
+    from ..context import Context
 
 
 def _centroid_at(tr, times) -> np.ndarray:
@@ -30,6 +30,7 @@ def section_trajectories(ctx: Context) -> Section:
     sw = paper_swimmer()
     u = classic(PAPER.b0, PAPER.omega)
     T = u.period
+    assert T is not None  # classic() is periodic
     per_side = 4 if ctx.quick else 10
     times = [k * per_side * T for k in range(5)]
     rect = switched([u.rotated(k * math.pi / 2) for k in range(4)], times)

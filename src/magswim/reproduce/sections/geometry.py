@@ -11,7 +11,7 @@ from ..report import TOLERANCES, Figure, Section, row
 from ._common import _rel
 
 if TYPE_CHECKING:
-    from ..scheduler import Context
+    from ..context import Context
 
 
 def section_geometry(ctx: Context) -> Section:

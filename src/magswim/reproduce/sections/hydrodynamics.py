@@ -11,7 +11,7 @@ from ...presets import PAPER
 from ..report import Figure, Section, row
 
 if TYPE_CHECKING:
-    from ..scheduler import Context
+    from ..context import Context
 
 
 def section_hydrodynamics(ctx: Context) -> Section:

@@ -13,7 +13,7 @@ from ..report import TOLERANCES, Figure, Section, row
 from ._common import _field_text, _fit, _rel
 
 if TYPE_CHECKING:
-    from ..scheduler import Context
+    from ..context import Context
 
 
 def _floquet_figure(ctx: Context, fit, loose):

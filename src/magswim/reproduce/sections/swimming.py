@@ -15,7 +15,7 @@ from ..report import TOLERANCES, Figure, Section, row
 from ._common import _FIELD_PLAIN, _field_text, _fit, _harmonics, _steady, _steady_periods, _wrap
 
 if TYPE_CHECKING:
-    from ..scheduler import Context
+    from ..context import Context
 
 
 def section_translation(ctx: Context) -> Section:
@@ -56,17 +56,17 @@ def section_translation(ctx: Context) -> Section:
                 how=how, figure=f2, fmt=".4f", paper_fmt=".4g",
                 note=f"{construct}; |difference| {abs(diff):.3g} rad, {verdict} the fit's "
                      f"{lim} rad"))
-    tol = TOLERANCES["direction"]
+    dir_tol = TOLERANCES["direction"]
     angle = float(math.atan2(d[1], d[0]))
-    plus = d[0] > 0 and abs(d[1] / d[0]) < tol
+    plus = d[0] > 0 and abs(d[1] / d[0]) < dir_tol
     s.rows += [
         row("direction of translation [rad]", angle, "rad", paper=0.0, basis="qualitative",
             paper_text="+X_w (0 rad)",
             ours=f"{'+' if d[0] > 0 else '-'}X_w ({angle:.1e} rad)",
             how="atan2(dy, dx) of the last period's displacement of the run above",
             figure=f1,
-            note=(f"+X_w as in the paper: |dy/dx| = {abs(d[1] / d[0]):.1e} < {tol:g}" if plus
-                  else f"NOT +X_w to {tol:g}: dx = {d[0]:.3e} m, |dy/dx| = "
+            note=(f"+X_w as in the paper: |dy/dx| = {abs(d[1] / d[0]):.1e} < {dir_tol:g}" if plus
+                  else f"NOT +X_w to {dir_tol:g}: dx = {d[0]:.3e} m, |dy/dx| = "
                        f"{abs(d[1] / d[0]):.1e}")),
         row("displacement per period [mm]", float(d[0] * 1e3), "mm", basis="ours",
             how="x(t + T) - x(t) of the free end of link 1 over the last period of the run "

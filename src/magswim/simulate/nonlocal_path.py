@@ -1,30 +1,18 @@
-"""Simulating swimmers the model's way: nonlocal hydrodynamics
+"""Integrating swimmers the model's way: nonlocal hydrodynamics
 (``Swimmer(hydrodynamics=SlenderBody(...))``) and swimmers with a cargo (``Swimmer(cargo=...)``,
-any model).
+any model), whose ``q_dot`` is :func:`magswim.simulate.dynamics.velocity`.
 
 :func:`magswim.simulate.simulate` hands a swimmer whose :attr:`magswim.model.Swimmer.is_local`
 is False to :func:`simulate_nonlocal` (RFT swimmers without cargo, with ``hydrodynamics`` None
-or an :class:`magswim.hydro.RFT`, keep the compiled RFT paths). The equations of motion are the
-quasi-static balance of :mod:`magswim.hydro.chain`,
-
-    q_dot = R(theta)^{-1} (0, 0, tau(theta, B(t))),
-
-with ``R`` the swimmer's resistance under its model with its cargo
-(:meth:`magswim.model.Swimmer.resistance`) and the generalised forces ``tau_i = mu_t,i (c_i B_y
-- s_i B_x) - mu_n,i (c_i B_x + s_i B_y)`` [N m] (the magnetic couples, ``mu = V h m``
-:attr:`magswim.model.Swimmer.moments_t`, ``_n``, plus a magnetised cargo's moment on its link)
-plus the joint springs ``-dU/dtheta`` (:meth:`magswim.model.Swimmer.torques`).
+or an :class:`magswim.hydro.RFT`, keep the compiled RFT paths).
 
 Two paths
 ---------
-**N = 2: the two-link table, compiled.** The resistance is tabulated once per ``(lengths,
-model, cargo)`` (:func:`two_link_table`, :func:`magswim.hydro.tabulate_two_link` at ``tol =``
-:data:`TABLE_TOL` on ``|theta_2 - theta_1| <=`` :data:`TABLE_PHI_MAX`; the tables are kept in a
-module-level cache of :data:`CACHE_SIZE` entries keyed by the lengths, the model and the
-cargo) and the
-right-hand side is compiled: the field (:func:`magswim.fields.kernels.eval_field`), the torques,
-the table's Chebyshev series by Clenshaw's recurrence, a 4x4 Cholesky solve in the frame of link
-1 and the rotation back, all in one numba function that runs on the Runge-Kutta core
+**N = 2: the two-link table, compiled.** The resistance comes from the swimmer's table
+(:func:`magswim.simulate.dynamics.two_link_table`) and the right-hand side is compiled: the
+field (:func:`magswim.fields.kernels.eval_field`), the torques, the table's Chebyshev series
+by Clenshaw's recurrence, a 4x4 Cholesky solve in the frame of link 1 and the rotation back,
+all in one numba function that runs on the Runge-Kutta core
 (:func:`magswim.simulate.kernels.rk_drive`) with the :class:`Dop853` or :class:`Dopri5` tableau.
 The table's layout this relies on (from :class:`magswim.hydro.TwoLinkTable`'s public attributes
 and :mod:`magswim.hydro.tabulate`'s documentation): ``coefficients (n+1, 10)`` are the Chebyshev
@@ -43,10 +31,8 @@ each other there).
 :class:`magswim.simulate.Scipy` does for RFT; events supported): for N = 2 it evaluates the same
 table (:meth:`magswim.hydro.TwoLinkTable.velocity_into`), for N > 2 the resistance directly at
 every evaluation (:func:`magswim.hydro.chain_velocity`: a Galerkin matrix of ``2 N P`` unknowns,
-``3 N P`` with a wall, assembled and factorised, ``P = points_per_link``; about 0.4 ms for N = 3,
-P = 16 in free space with BLAS held to one thread, which this path does: threaded BLAS on
-these small matrices was 20 times slower on a busy 2-core machine; a period of a three-link
-swimmer at ``rtol = 1e-9`` costs about 1700 evaluations, 0.6 s).
+``3 N P`` with a wall, assembled and factorised, ``P = points_per_link``, with BLAS held to one
+thread on these small matrices).
 
 Methods: ``Dop853`` (the default for N = 2) and ``Dopri5`` (N = 2 only), ``Scipy(...)`` for
 any N (the default for N > 2 is ``Scipy("DOP853")``); RK4 and Radau5 are refused.
@@ -54,16 +40,13 @@ any N (the default for N > 2 is ``Scipy("DOP853")``); RK4 and Radau5 are refused
 
 The trajectory's ``info`` holds, besides the method's entries, ``"hydrodynamics"`` (the model's
 repr), ``"hydro_path"`` and, for N = 2, ``"hydro_table"`` (degree, measured error, range, build
-time). :func:`velocity` gives ``q_dot`` of such a swimmer (for :class:`Trajectory` and
-plotting).
+time).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
-from collections import OrderedDict
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -80,158 +63,35 @@ from ..hydro import (
     TwoLinkTable,
     chain_velocity,
     table_velocity,
-    tabulate_two_link,
 )
-from ..model.kinematics import rhs as rft_rhs
 from ..model.swimmer import Swimmer
 from . import kernels as I
 from ._chunks import in_chunks
-from .api import DEFAULT_METHOD, _check_q0, _stops_and_atol, _trajectory
-from .methods import RK4, Dop853, Dopri5, IntegrationError, Method, Scipy, resolve_method
+from ._problem import DEFAULT_METHOD, check_q0, result, stops_and_atol
+from .dynamics import (
+    TableRangeError,
+    check_single,
+    describe,
+    link_torques,
+    range_message,
+    two_link_table,
+)
+from .methods import (
+    RK4,
+    Dop853,
+    Dopri5,
+    ExplicitRK,
+    IntegrationError,
+    Method,
+    Scipy,
+    resolve_method,
+)
 from .methods import status_message as _status_message
 from .trajectory import Trajectory
 
-__all__ = ["CACHE_SIZE", "TABLE_PHI_MAX", "TABLE_TOL", "TableRangeError", "clear_table_cache",
-           "describe",
-           "link_torques", "simulate_nonlocal", "solve_two_link", "two_link_table", "velocity"]
-
-TABLE_TOL = 1e-10
-"""Tolerance of the two-link tables (relative to ``max |D R D|``; the table reports the error it
-reached, usually far below: 1.3e-13 for the paper's swimmer at degree 64)."""
-TABLE_PHI_MAX = 0.9 * math.pi
-"""Half-width [rad] of the tabulated joint-angle range of nonlocal models (the default of
-``tabulate_two_link``); RFT tables (a cargo swimmer's) cover the whole circle, ``pi``."""
-CACHE_SIZE = 32
-"""Tables kept (least recently used dropped first)."""
+__all__ = ["simulate_nonlocal", "solve_two_link"]
 
 _TWO_PI = 2.0 * math.pi
-_TABLES: OrderedDict = OrderedDict()
-
-
-# ---------------------------------------------------------------------- the model's pieces
-def describe(swimmer: Swimmer) -> str:
-    """The swimmer's hydrodynamics in words (:meth:`magswim.model.Swimmer.describe_hydrodynamics`):
-    the model's repr, or RFT with its coefficients, and the cargo if any."""
-    return swimmer.describe_hydrodynamics()
-
-
-def _single(swimmer: Swimmer) -> None:
-    if not isinstance(swimmer, Swimmer):
-        raise ValueError(f"swimmer must be a Swimmer, got {type(swimmer).__name__}")
-    if swimmer.batch_shape:
-        raise ValueError(f"a single swimmer (batch_shape ()) is needed, got batch_shape "
-                         f"{swimmer.batch_shape}")
-
-
-def two_link_table(swimmer: Swimmer) -> TwoLinkTable:
-    """The two-link table of a single two-link swimmer's hydrodynamics (cached).
-
-    Parameters
-    ----------
-    swimmer : Swimmer
-        ``N = 2``, ``batch_shape == ()``, any ``hydrodynamics`` (None tabulates its RFT) and
-        any cargo (tabulated with the chain).
-
-    Returns
-    -------
-    TwoLinkTable
-        :func:`magswim.hydro.tabulate_two_link` at :data:`TABLE_TOL` and
-        :data:`TABLE_PHI_MAX`, built on the first call for these lengths, this model and this
-        cargo and reused afterwards.
-    """
-    _single(swimmer)
-    if swimmer.n_links != 2:
-        raise ValueError(f"the two-link table needs N = 2 links, got N = {swimmer.n_links}")
-    model = swimmer.hydro_model
-    cargo = swimmer.cargo
-    if cargo is not None:  # the resistance does not depend on the cargo's moment
-        cargo = dataclasses.replace(cargo, moment=(0.0, 0.0))
-    # RFT has no folding limit (no interaction between the links): the whole circle
-    phi_max = math.pi if isinstance(model, RFT) else TABLE_PHI_MAX
-    key = (tuple(float(v) for v in swimmer.lengths), model, cargo, phi_max, TABLE_TOL)
-    table = _TABLES.get(key)
-    if table is None:
-        with threadpool_limits(limits=1, user_api="blas"):  # small matrices (see _scipy_runner)
-            table = tabulate_two_link(swimmer.lengths, model, cargo, phi_max=phi_max,
-                                      tol=TABLE_TOL)
-        _TABLES[key] = table
-        while len(_TABLES) > CACHE_SIZE:
-            _TABLES.popitem(last=False)
-    else:
-        _TABLES.move_to_end(key)
-    return table
-
-
-def clear_table_cache() -> None:
-    """Forget every cached two-link table."""
-    _TABLES.clear()
-
-
-def link_torques(theta, u, swimmer: Swimmer) -> np.ndarray:
-    """Generalised forces on the angles, ``(..., N)`` [N m]: magnetic couples (the cargo's
-    included) plus joint springs, :meth:`magswim.model.Swimmer.torques` (``theta (..., N)``
-    [rad], ``u (..., 2)`` [T])."""
-    return swimmer.torques(theta, u)
-
-
-class TableRangeError(IntegrationError, ValueError):
-    """A joint angle outside the two-link table's range: in the initial state (bad input, so a
-    ValueError) or reached during the run (the links fold onto each other; an
-    :class:`IntegrationError`, which ``simulate_batch(..., on_failure="nan")`` marks).
-    ``during_run`` tells the two apart."""
-
-    def __init__(self, message: str, during_run: bool = True):
-        super().__init__(message)
-        self.during_run = bool(during_run)
-
-    def __reduce__(self):  # keeps ``during_run`` through a process pool
-        return type(self), (str(self), self.during_run)
-
-
-def _range_error(phi: float, t: float | None, table: TwoLinkTable) -> str:
-    when = "" if t is None else f" at t = {t:.9g} s"
-    return (f"the joint angle theta_2 - theta_1 = {phi:.6g} rad (modulo 2 pi){when} is outside "
-            f"the two-link table's range [-{table.phi_max:.6g}, {table.phi_max:.6g}] rad "
-            f"(|theta_2 - theta_1| <= {table.phi_max / math.pi:.3g} pi; the links fold onto "
-            "each other beyond it)")
-
-
-def velocity(theta, u, swimmer: Swimmer) -> np.ndarray:
-    """``q_dot`` of a single swimmer under its own hydrodynamics.
-
-    Parameters
-    ----------
-    theta : (..., N) array
-        Absolute link angles [rad].
-    u : (..., 2) array
-        Field [T].
-    swimmer : Swimmer
-        A single parameter set with any ``hydrodynamics``: RFT swimmers use
-        :func:`magswim.model.kinematics.rhs`, nonlocal ones the two-link table (N = 2, as
-        :func:`simulate_nonlocal`) or :func:`magswim.hydro.chain_velocity` (N > 2).
-
-    Returns
-    -------
-    (..., N+2) array
-        ``(x_dot [m/s], y_dot [m/s], theta_dot_1..N [rad/s])``.
-    """
-    _single(swimmer)
-    if swimmer.is_local:
-        return rft_rhs(theta, u, swimmer)
-    th = np.asarray(theta, dtype=float)
-    tq = link_torques(th, u, swimmer)
-    th, tq = np.broadcast_arrays(th, tq)
-    if swimmer.n_links != 2:
-        with threadpool_limits(limits=1, user_api="blas"):
-            return chain_velocity(th, swimmer.lengths, tq, swimmer.hydro_model, swimmer.cargo)
-    table = two_link_table(swimmer)
-    phi, inside = table.joint_angle(th)
-    bad = ~inside
-    if np.any(bad):
-        raise ValueError(_range_error(float(phi[bad].reshape(-1)[0]), None, table))
-    th2 = np.stack([th[..., 0], th[..., 0] + phi], axis=-1)
-    return table.velocity(th2, tq)
-
 
 # ---------------------------------------------------------------------- compiled: N = 2
 def _two_link(sys, t, y, dy):
@@ -301,7 +161,7 @@ def _c(a) -> np.ndarray:
     return np.array(a, dtype=float, order="C", copy=True)
 
 
-def _compiled_runner(m: Method, swimmer: Swimmer, field: FieldProgram, table: TwoLinkTable,
+def _compiled_runner(m: ExplicitRK, swimmer: Swimmer, field: FieldProgram, table: TwoLinkTable,
                      atol: np.ndarray) -> Callable:
     tab, ctl = m.tableau.packed()
     coef = _c(table.coefficients)
@@ -318,7 +178,7 @@ def _compiled_runner(m: Method, swimmer: Swimmer, field: FieldProgram, table: Tw
                                         mom, terms, tab_t, tab_b, float(m.rtol), atol,
                                         float(m.first_step), int(m.max_steps), out, bad)
         if bad[0] != 0.0:
-            raise TableRangeError(_range_error(float(bad[1]), float(bad[2]), table))
+            raise TableRangeError(range_message(float(bad[1]), float(bad[2]), table))
         if st != I.STATUS_OK:
             raise IntegrationError(_status_message(st))
         return out, {"n_fev": int(nf), "n_accepted": int(na), "n_rejected": int(nr)}
@@ -357,7 +217,7 @@ def _scipy_runner(m: Scipy, swimmer: Swimmer, field: FieldProgram, table: TwoLin
         phi = th[1] - th[0]
         phi -= _TWO_PI * math.floor(phi / _TWO_PI + 0.5)
         if not abs(phi) <= table.phi_max * (1.0 + 1e-12):
-            raise TableRangeError(_range_error(float(phi), float(t), table))
+            raise TableRangeError(range_message(float(phi), float(t), table))
         th_buf[0, 0] = th[0]
         th_buf[0, 1] = th[0] + phi
         tq_buf[0] = tq
@@ -366,7 +226,7 @@ def _scipy_runner(m: Scipy, swimmer: Swimmer, field: FieldProgram, table: TwoLin
 
     def run(q0, stops, save, switch):
         # the direct resistance factorises small dense matrices (2 N P unknowns): threaded BLAS
-        # only adds contention there (measured 20x slower on 2 busy cores), so one thread
+        # only adds contention there , so one thread
         with threadpool_limits(limits=1, user_api="blas"):
             return _segments(q0, stops, save, switch)
 
@@ -401,7 +261,7 @@ def _scipy_runner(m: Scipy, swimmer: Swimmer, field: FieldProgram, table: TwoLin
 # ---------------------------------------------------------------------- the front door
 def _resolve(method, n_links: int) -> Method:
     default = DEFAULT_METHOD if n_links == 2 else Scipy("DOP853")
-    m = resolve_method(method, default, stacklevel=4)
+    m = resolve_method(method, default)
     if isinstance(m, Scipy):
         return m
     if isinstance(m, Dop853 | Dopri5):
@@ -460,7 +320,7 @@ def simulate_nonlocal(
     IntegrationError
         When the integrator fails, or a joint angle leaves the two-link table's range.
     """
-    _single(swimmer)
+    check_single(swimmer)
     if swimmer.is_local:
         raise ValueError("simulate_nonlocal takes a swimmer with nonlocal hydrodynamics "
                          "(SlenderBody) or a cargo; RFT swimmers without cargo go through "
@@ -472,12 +332,12 @@ def simulate_nonlocal(
     n_links = swimmer.n_links
     m = _resolve(method, n_links)
     require_int("points_per_period", points_per_period, ge=2)
-    q = _check_q0(q0, n_links)
+    q = check_q0(q0, n_links)
     if events is not None and not m.supports_events:
         raise ValueError("events are supported with Scipy methods only")
     if events is not None and callable(events):
         events = [events]
-    stops, save_mask, switch_mask, atol = _stops_and_atol(swimmer, field, t_span, save_at,
+    stops, save_mask, switch_mask, atol = stops_and_atol(swimmer, field, t_span, save_at,
                                                           points_per_period, m)
     info: dict = m.describe()
     info["hydrodynamics"] = describe(swimmer)
@@ -491,13 +351,14 @@ def simulate_nonlocal(
                                "lookup_s": time.perf_counter() - tic}
         phi0, inside = table.joint_angle(q[2:4])
         if not inside:
-            raise TableRangeError("q0: " + _range_error(float(phi0), None, table),
+            raise TableRangeError("q0: " + range_message(float(phi0), None, table),
                                   during_run=False)
     if isinstance(m, Scipy):
         run = _scipy_runner(m, swimmer, field, table, atol, events)
         info["hydro_path"] = ("two-link table, scipy" if table is not None
                               else "direct resistance per evaluation, scipy")
     else:
+        assert isinstance(m, ExplicitRK) and table is not None  # _resolve: Dop853/Dopri5, N = 2
         run = _compiled_runner(m, swimmer, field, table, atol)
         info["hydro_path"] = "two-link table, compiled"
     tic = time.perf_counter()
@@ -510,4 +371,4 @@ def simulate_nonlocal(
             q, save_mask, progress)
     info.update(stats)
     info["wall_s"] = time.perf_counter() - tic
-    return _trajectory(out, stops[save_mask], swimmer, field, info)
+    return result(out, stops[save_mask], swimmer, field, info)
