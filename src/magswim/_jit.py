@@ -37,10 +37,23 @@ kernels they are inlined and follow this policy.
 
 from __future__ import annotations
 
+from typing import Literal, TypedDict
+
+
+class JitOptions(TypedDict, total=False):
+    """The keyword arguments of ``numba.njit`` these option sets use (for the type checker)."""
+
+    cache: bool
+    fastmath: set[str]
+    error_model: Literal["python", "numpy"]
+    parallel: bool
+    inline: Literal["never", "always"]
+
+
 FASTMATH = frozenset({"contract", "arcp", "nsz"})
 
-KERNEL = {"cache": True, "fastmath": set(FASTMATH), "error_model": "numpy"}
-PARALLEL = {**KERNEL, "parallel": True}
-INLINE = {"inline": "always"}
+KERNEL: JitOptions = {"cache": True, "fastmath": set(FASTMATH), "error_model": "numpy"}
+PARALLEL: JitOptions = {**KERNEL, "parallel": True}
+INLINE: JitOptions = {"inline": "always"}
 
 __all__ = ["FASTMATH", "INLINE", "KERNEL", "PARALLEL"]

@@ -46,11 +46,12 @@ magnetisation (not ``Mn_1``), and :meth:`SimulationConfig.warnings` says so.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -58,6 +59,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from .fields.program import FieldProgram, classic, sampled_from_csv
 from .model.swimmer import Swimmer
 from .presets import PAPER, get_preset, paper_swimmer
+
+if TYPE_CHECKING:
+    from pydantic_core import ErrorDetails
 
 __all__ = ["SwimmerConfig", "FieldConfig", "RunConfig", "SimulationConfig", "ResolvedRun",
            "load_config", "forcing_period"]
@@ -135,6 +139,7 @@ class SwimmerConfig(_Strict):
                              "the links' radius)")
         wall = Wall(self.wall_gap_mm * 1e-3) if self.wall_gap_mm is not None else None
         mu = float(self.viscosity_Pa_s)
+        model: SlenderBody | RFT
         if self.hydrodynamics == "sbt":
             r = float(radius) if radius.ndim == 0 else tuple(radius.tolist())
             model = SlenderBody(mu, r, wall=wall)
@@ -252,11 +257,10 @@ class RunConfig(_Strict):
     @field_validator("method")
     @classmethod
     def _method_name(cls, v: str) -> str:
-        # the integrators' one registry of names (magswim.simulate.METHOD_NAMES); an earlier
-        # spelling ("scipy", "Radau") is taken with a DeprecationWarning naming the new one
+        # the integrators' one registry of names (magswim.simulate.METHOD_NAMES)
         from .simulate.methods import canonical_method_name
 
-        return canonical_method_name(v, stacklevel=3)
+        return canonical_method_name(v)
 
     @model_validator(mode="after")
     def _one_length(self):
@@ -299,7 +303,7 @@ class ResolvedRun:
     periods: float | None
     save_at: np.ndarray
     field_config: FieldConfig
-    warnings: list[str] = field(default_factory=list)
+    warnings: list[str] = dataclasses.field(default_factory=list)
 
 
 class SimulationConfig(_Strict):
@@ -352,10 +356,10 @@ class SimulationConfig(_Strict):
             prog = fld.build()
         s = self.swimmer
         if sc is not None and sw_defaults is None and s.paper_form:
-            keys = [k for k in ("magnetoviscous", "magnetization_ratio", "mn_b0_mT",
-                                "mn_freq_Hz") if getattr(s, k) is not None]
+            given = [k for k in ("magnetoviscous", "magnetization_ratio", "mn_b0_mT",
+                                 "mn_freq_Hz") if getattr(s, k) is not None]
             raise ValueError(
-                f"{', '.join(nm.get(f'swimmer.{k}', f'swimmer.{k}') for k in keys)}: the "
+                f"{', '.join(nm.get(f'swimmer.{k}', f'swimmer.{k}') for k in given)}: the "
                 f"paper form describes the paper's two-link swimmer, but preset "
                 f"{self.preset!r} has {sc.swimmer.n_links} links; give an explicit chain "
                 f"(swimmer.lengths_mm, ...)")
@@ -507,18 +511,19 @@ def range_text(gt: float | None = None, ge: float | None = None, lt: float | Non
         ``'in (0, 1000] mT'``, ``'> 0 and finite'``, ``'finite'``, ...
     """
     u = f" {unit}" if unit else ""
-    lo = (f"({_fmt_bound(gt)}" if gt is not None else f"[{_fmt_bound(ge)}") \
+    # the bound named in each else branch is not None there (one of the pair is given)
+    lo = (f"({_fmt_bound(gt)}" if gt is not None else f"[{_fmt_bound(cast(float, ge))}") \
         if (gt is not None or ge is not None) else None
-    hi = (f"{_fmt_bound(lt)})" if lt is not None else f"{_fmt_bound(le)}]") \
+    hi = (f"{_fmt_bound(lt)})" if lt is not None else f"{_fmt_bound(cast(float, le))}]") \
         if (lt is not None or le is not None) else None
     if lo and hi:
         return f"in {lo}, {hi}{u}"
     if lo:
-        return (f"> {_fmt_bound(gt)}" if gt is not None else f">= {_fmt_bound(ge)}") + u + \
-            " and finite"
+        return (f"> {_fmt_bound(gt)}" if gt is not None
+                else f">= {_fmt_bound(cast(float, ge))}") + u + " and finite"
     if hi:
-        return (f"< {_fmt_bound(lt)}" if lt is not None else f"<= {_fmt_bound(le)}") + u + \
-            " and finite"
+        return (f"< {_fmt_bound(lt)}" if lt is not None
+                else f"<= {_fmt_bound(cast(float, le))}") + u + " and finite"
     return "finite" + (f" ({unit})" if unit else "")
 
 
@@ -542,7 +547,7 @@ _RANGE_ERRORS = {"finite_number", "greater_than", "greater_than_equal", "less_th
                  "less_than_equal"}
 
 
-def _describe_error(model: type[BaseModel], e: dict, names: dict[str, str]) -> str:
+def _describe_error(model: type[BaseModel], e: ErrorDetails, names: dict[str, str]) -> str:
     loc = tuple(e["loc"])
     key = ".".join(str(x) for x in loc if not isinstance(x, int))
     idx = "".join(f"[{x}]" for x in loc if isinstance(x, int))
@@ -550,7 +555,7 @@ def _describe_error(model: type[BaseModel], e: dict, names: dict[str, str]) -> s
     kind = e.get("type", "")
     if kind in _RANGE_ERRORS:
         info = _field_info(model, loc)
-        bounds = {"gt": None, "ge": None, "lt": None, "le": None}
+        bounds: dict[str, Any] = {"gt": None, "ge": None, "lt": None, "le": None}
         for meta in getattr(info, "metadata", []) or []:
             for b in bounds:
                 if getattr(meta, b, None) is not None:

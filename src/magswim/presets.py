@@ -11,8 +11,9 @@ and 0.02 rad in phase (``magswim.analysis.fit_red_loop`` fits it: ``Mn_1 = 0.099
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -59,8 +60,8 @@ def paper_swimmer(
     """
     L = PAPER.link_length
     r = PAPER.link_radius
-    _, xi_n = slender_body_drag(PAPER.viscosity, L / r)
-    xi_n = float(xi_n)
+    _, xi_n_link = slender_body_drag(PAPER.viscosity, L / r)
+    xi_n = float(xi_n_link)
     vol = math.pi * r**2 * L
     h = float(magnetoviscous) * xi_n * L**3 * omega / (vol * b0)
     return Swimmer(
@@ -80,7 +81,7 @@ class Scenario:
     field: FieldProgram
     t_span: tuple[float, float]
     q0: np.ndarray
-    extras: dict = field(default_factory=dict)
+    extras: dict = dataclasses.field(default_factory=dict)
 
 
 def _translation(periods: int = 10) -> Scenario:
@@ -178,8 +179,8 @@ def magnetic_filament(
         raise ValueError(f"n_links must be >= 2, got {n_links}")
     ell = total_length / n
     radius = total_length / 200.0
-    xi_t, xi_n = slender_body_drag(viscosity, total_length / radius)
-    xi_t, xi_n = float(xi_t), float(xi_n)
+    xi_t_link, xi_n_link = slender_body_drag(viscosity, total_length / radius)
+    xi_t, xi_n = float(xi_t_link), float(xi_n_link)
     ei = xi_n * omega * (total_length / sperm_number) ** 4
     vol = math.pi * radius**2 * ell
     mu = magnetoviscous * xi_n * total_length**3 * omega / b0

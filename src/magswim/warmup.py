@@ -114,7 +114,7 @@ def _task_hydro() -> None:
                      magnetization=base.magnetization, m_t=base.m_t, m_n=base.m_n,
                      hydrodynamics=SlenderBody(PAPER.viscosity, PAPER.link_radius, wall=wall))
         simulate(sw, field, (t0, t1), q0)
-        chain_resistance(q0[2:], base.lengths, sw.hydrodynamics,
+        chain_resistance(q0[2:], base.lengths, sw.hydro_model,
                          Cargo(PAPER.link_radius, PAPER.viscosity, points=16))
 
 

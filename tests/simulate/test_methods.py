@@ -7,6 +7,7 @@ time-scaling of the step-size selection, and the numba flag policy of the kernel
 from __future__ import annotations
 
 import math
+import re
 import warnings
 
 import numpy as np
@@ -17,7 +18,6 @@ from magswim.model import Swimmer
 from magswim.presets import PAPER, magnetic_filament, paper_swimmer
 from magswim.simulate import (
     DEFAULT_METHOD,
-    DEPRECATED_METHOD_NAMES,
     METHOD_NAMES,
     RK4,
     Dop853,
@@ -63,19 +63,15 @@ def test_registry_names_and_their_methods():
         ExplicitRK()
 
 
-@pytest.mark.parametrize("old, new, kind", [
-    ("scipy", "scipy:DOP853", Scipy), ("DOP853", "scipy:DOP853", Scipy),
-    ("Radau", "scipy:Radau", Scipy), ("BDF", "scipy:BDF", Scipy), ("LSODA", "scipy:LSODA", Scipy),
-    ("RK45", "scipy:RK45", Scipy), ("dop853-numba", "dop853", Dop853),
-    ("DOPRI5", "dopri5", Dopri5), ("Dopri5", "dopri5", Dopri5), ("Scipy", "scipy:DOP853", Scipy),
-])
-def test_earlier_spellings_warn_and_name_the_new_one(old, new, kind):
-    with pytest.warns(DeprecationWarning, match=f"'{old}' is deprecated: use '{new}'"):
-        assert canonical_method_name(old) == new
-    with pytest.warns(DeprecationWarning):
-        m = method_from_name(old)
-    assert isinstance(m, kind) and m.name == new
-    assert DEPRECATED_METHOD_NAMES.get(old, new) == new
+@pytest.mark.parametrize("name", ["scipy", "DOP853", "Radau", "BDF", "LSODA", "RK45", "RK23",
+                                  "dop853-numba", "DOPRI5", "Dopri5", "Scipy"])
+def test_names_outside_the_registry_are_refused_with_the_list(name):
+    listed = re.escape(f"method must be one of {', '.join(METHOD_NAMES)}; got {name!r}")
+    with pytest.raises(ValueError, match=listed) as exc:
+        canonical_method_name(name)
+    assert "\n" not in str(exc.value)
+    with pytest.raises(ValueError, match=listed):
+        method_from_name(name)
 
 
 def test_unknown_names_are_refused_with_the_list_and_a_suggestion():
@@ -104,8 +100,7 @@ def test_names_work_in_simulate_and_simulate_batch():
     c = simulate_batch(Swimmer.stack([sw, sw]), u, (0, TP), np.zeros(4), method="dop853",
                        save_at=[0, TP])
     assert c.info["method"] == "dop853" and c.info["lockstep"] is True
-    with pytest.warns(DeprecationWarning, match="use 'scipy:DOP853'"):
-        d = simulate(sw, u, (0, TP), np.zeros(4), method="scipy", save_at=[0, TP])
+    d = simulate(sw, u, (0, TP), np.zeros(4), method="scipy:DOP853", save_at=[0, TP])
     assert d.info["method"] == "scipy:DOP853"
     np.testing.assert_allclose(d.q, a.q, rtol=0, atol=1e-8)
 
@@ -120,8 +115,8 @@ def test_config_and_cli_use_the_registry():
     for name in METHOD_NAMES:
         assert RunConfig(method=name).method == name
         assert name in " ".join(_simulate_option("--method").help.split())
-    with pytest.warns(DeprecationWarning, match="'Radau' is deprecated: use 'scipy:Radau'"):
-        assert RunConfig(method="Radau").method == "scipy:Radau"
+    with pytest.raises(ValueError, match="method must be one of dop853.*got 'Radau'"):
+        RunConfig(method="Radau")
     with pytest.raises(ValueError, match="run.method.*did you mean 'dopri5'"):
         load_config(None, run__method="dopri4")
     run = load_config(None, preset="paper-translation", run__method="scipy:BDF",
@@ -129,12 +124,16 @@ def test_config_and_cli_use_the_registry():
     assert isinstance(run.method, Scipy) and run.method.method == "BDF"
     assert run.method.rtol == 1e-8
     assert isinstance(load_config(None, run__method="rk4").resolve_run().method, RK4)
-    # the CLI's --method: registry names; an earlier spelling is translated with a warning
+    # the CLI's --method: registry names; any other name is one line, exit code 2
     opt = _simulate_option("--method")
     ctx = cli.main.make_context("magswim", ["simulate", "--help"], resilient_parsing=True)
     assert opt.type.convert("scipy:LSODA", opt, ctx) == "scipy:LSODA"
     r = CliRunner().invoke(cli.main, ["simulate", "--method", "dop835", "--periods", "1"])
     assert r.exit_code != 0 and "did you mean 'dop853'" in r.output
+    r = CliRunner().invoke(cli.main, ["simulate", "--method", "scipy", "--periods", "1"])
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert r.exit_code == 2 and len(lines) == 1, r.output
+    assert f"method must be one of {', '.join(METHOD_NAMES)}; got 'scipy'" in lines[0]
 
 
 def _simulate_option(flag: str):

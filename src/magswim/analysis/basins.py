@@ -152,8 +152,8 @@ def basins(
     nn = (n, n) if isinstance(n, int | np.integer) else tuple(n)
     if len(nn) != 2:
         raise ValueError(f"n must be an int or a pair of ints, got {n!r}")
-    for i, v in enumerate(nn):
-        require_int(f"n[{i}]", int(v) if isinstance(v, int | np.integer) else v, ge=2)
+    for axis, v in enumerate(nn):
+        require_int(f"n[{axis}]", int(v) if isinstance(v, int | np.integer) else v, ge=2)
     lim = as_float_array("limits", limits)
     require_finite("limits", lim)
     if lim.shape != (2, 2) or np.any(lim[:, 1] <= lim[:, 0]):

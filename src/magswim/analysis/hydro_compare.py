@@ -129,6 +129,7 @@ def _one(name: str, description: str, sw: Swimmer, *, transient: int, side_perio
     method = Dop853(rtol=rtol, atol=rtol * 1e-2)
     u = classic(PAPER.b0, PAPER.omega)
     T = u.period
+    assert T is not None  # classic() is periodic
     tr = simulate(sw, u, (0.0, transient * T), np.zeros(4), method=method,
                   points_per_period=64)
     disp = tr.per_period_displacement(T)[-1]
@@ -220,7 +221,9 @@ def compare_hydrodynamics(gaps=None, *, radius: float = PAPER.link_radius,
     if big.any() and not big.all():
         k = int(np.nonzero(big)[0].max())  # the last gap with a >= 10 % change
         if k + 1 < len(wall):
-            x0, x1 = math.log(wall[k].gap), math.log(wall[k + 1].gap)
+            g0, g1 = wall[k].gap, wall[k + 1].gap
+            assert g0 is not None and g1 is not None  # the wall models have their gaps
+            x0, x1 = math.log(g0), math.log(g1)
             c0, c1 = abs(change[k]), abs(change[k + 1])
             g10 = float(math.exp(x0 + (0.1 - c0) * (x1 - x0) / (c1 - c0)))
     return HydroComparison(a, mu, free, wall, g10,

@@ -6,6 +6,7 @@ multipliers, scans), ``continue`` (pseudo-arclength continuation of the orbit), 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import click
 
@@ -143,8 +144,9 @@ def continue_cmd(parameter, field_kind, ratio, mn_ref, b0_mT, start, lo, hi, poi
     start = d_start if start is None else start
     lo = d_lo if lo is None else lo
     hi = d_hi if hi is None else hi
+    freq_bounds: dict[str, Any] = {"le": 1e4, "unit": "Hz"} if parameter == "freq" else {}
     for name, v in (("--start", start), ("--lo", lo), ("--hi", hi)):
-        _number(name, v, gt=0, **({"le": 1e4, "unit": "Hz"} if parameter == "freq" else {}))
+        _number(name, v, gt=0, **freq_bounds)
     if not 0 < lo <= start <= hi:
         raise ValueError(f"--lo, --start, --hi: need 0 < lo <= start <= hi, got lo={lo:g}, "
                          f"start={start:g}, hi={hi:g}")

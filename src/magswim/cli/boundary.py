@@ -83,7 +83,7 @@ def _debug(ctx: click.Context | None) -> bool:
     return bool(ctx is not None and ctx.meta.get(_DEBUG_KEY))
 
 
-def _one_line(text: str) -> str:
+def _one_line(text: object) -> str:
     return " ".join(str(text).split())
 
 

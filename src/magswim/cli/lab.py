@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -135,7 +136,7 @@ def run_cmd(experiment, hil, virtual_clock, duration, record, debug, dashboard, 
                 traceback.print_exc()
             _fail(f"dashboard: {exc}", 2)
         click.echo(f"dashboard: {url}")
-    holder = {}
+    holder: dict[str, Any] = {}
 
     def on_start(exp) -> None:
         holder.setdefault("exp", exp)

@@ -9,13 +9,14 @@ a swimmer the model and cargo (as the ``[swimmer]`` config keys of the same name
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import click
 
 from .checks import _command_path, _number, _warn
 
-_B0_RANGE = {"gt": 0, "le": 1000, "unit": "mT"}
-_FREQ_RANGE = {"gt": 0, "le": 1e4, "unit": "Hz"}
+_B0_RANGE: dict[str, Any] = {"gt": 0, "le": 1000, "unit": "mT"}
+_FREQ_RANGE: dict[str, Any] = {"gt": 0, "le": 1e4, "unit": "Hz"}
 
 
 def _paper_swimmer_opts(f):

@@ -8,6 +8,7 @@ import os
 import signal
 import threading
 from pathlib import Path
+from typing import Literal
 
 from .._json import json_default
 
@@ -84,7 +85,7 @@ class _Outputs:
     def __enter__(self) -> _Outputs:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type, exc, tb) -> Literal[False]:
         if exc_type is None:
             self.commit()
         else:

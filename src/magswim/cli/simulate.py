@@ -42,7 +42,9 @@ def _simulate_in_segments(run, progress, target_s: float = 0.1):
     save = run.save_at
     n = len(save) - 1
     params = set(vars(run.method)) | {"method"}
-    ts, qs, info = [], [], {}
+    ts: list[np.ndarray] = []
+    qs: list[np.ndarray] = []
+    info: dict = {}
     y = np.array(run.q0, dtype=float)
     i0, step, segments = 0, max(2, int(round(n / max(run.periods or 1.0, 1.0)))), 0
     while i0 < n:
@@ -70,25 +72,17 @@ def _simulate_in_segments(run, progress, target_s: float = 0.1):
 
 class _MethodName(click.ParamType):
     """``--method``: a name of the integrators' registry (``magswim.simulate.METHOD_NAMES``, the
-    names of the Python API and the TOML configuration); an earlier spelling is taken with a
-    warning that names the new one."""
+    names of the Python API and the TOML configuration)."""
 
     name = "method"
 
     def convert(self, value, param, ctx):
-        import warnings
-
         from ..simulate.methods import canonical_method_name
 
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            try:
-                name = canonical_method_name(value)
-            except ValueError as exc:
-                self.fail(str(exc), param, ctx)
-        for w in caught:
-            _warn(_command_path(), str(w.message))
-        return name
+        try:
+            return canonical_method_name(value)
+        except ValueError as exc:
+            self.fail(str(exc), param, ctx)
 
 
 @click.command("simulate", cls=_Command, context_settings=CONTEXT)

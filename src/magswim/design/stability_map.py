@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -169,8 +170,8 @@ def stability_map(
     check_hydro(hydro, wall_gap, cargo_radius, cargo_end)
     if progress is not None and not callable(progress):
         raise ValueError(f"progress must be callable(done, total), got {progress!r}")
-    static = {"drag_ratio": float(drag_ratio), "field": field,
-              "transient_periods": int(transient_periods), "hydro": hydro}
+    static: dict[str, Any] = {"drag_ratio": float(drag_ratio), "field": field,
+                              "transient_periods": int(transient_periods), "hydro": hydro}
     for k, v in (("wall_gap", wall_gap), ("cargo_radius", cargo_radius)):
         if v is not None:  # (only then: the stores of maps without them stay valid)
             static[k] = float(v)

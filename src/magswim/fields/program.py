@@ -49,6 +49,10 @@ class FieldProgram:
     """
 
     __slots__ = ("_terms", "_tab_t", "_tab_b", "_label")
+    _terms: np.ndarray
+    _tab_t: np.ndarray
+    _tab_b: np.ndarray
+    _label: str
 
     def __init__(self, terms: np.ndarray, tab_t: np.ndarray, tab_b: np.ndarray, label: str = ""):
         terms = np.array(terms, dtype=float).reshape(-1, K.TERM_WIDTH)
@@ -174,7 +178,7 @@ class FieldProgram:
         return np.unique(b)
 
     def breakpoints(self, t0: float, t1: float) -> np.ndarray:
-        """Alias of :meth:`switch_times` (the name used before)."""
+        """Alias of :meth:`switch_times`."""
         return self.switch_times(t0, t1)
 
     @property

@@ -140,6 +140,10 @@ def parse_direction(direction, *, unitless: str = "rad", name: str = "direction"
 
 
 class _Problem:
+    # set by the caller before the problem is solved
+    alpha21: float
+    sign: float
+
     def __init__(self, swimmer, d, omega, u_max, n_modes, n, margin):
         self.sw = swimmer
         self.d = d
@@ -371,7 +375,7 @@ def search_loops(
     LoopSearchResult
     """
     # scipy's SLSQP solves tiny LAPACK problems per iteration: a multi-threaded BLAS only adds
-    # hand-off cost (5x slower searches measured on a loaded 2-core machine)
+    # hand-off cost
     with threadpool_limits(limits=1, user_api="blas"):
         return _search(swimmer, direction, omega, u_max, n_starts, n_modes, n_points, seed,
                        max_iter, margin, max_axis)

@@ -51,10 +51,8 @@ The regularised line then differs from slender-body theory by ``O(eps^2 / l^2)``
 the distance to the ends (the blob's own ``O(eps^2)`` corrections), besides slender-body theory's
 own ``O(a/L)`` errors near the ends. With the spheroid profile each panel takes the geometric
 mean of ``e a(s)^2`` over the panel (the operator depends on ``ln a``), a pair of panels uses
-``(eps_k^2 + eps_l^2) / 2``. Measured errors (tests): a single spheroidal link against the exact
-spheroid (Chwang & Wu 1975) is within 0.7 % at ``L/a = 20`` with 16 panels (0.13 % at 50, 0.07 %
-at 100); refining the panels, the remaining model error falls like ``(a/L)^2`` (about 1 % at
-``L/a = 20``, 0.2 % at 50, 0.04 % at 100).
+``(eps_k^2 + eps_l^2) / 2``. The errors against exact solutions (``tests/hydro``) are tabulated
+in ``docs/architecture.md`` (Measured errors).
 
 Frames
 ------
@@ -226,6 +224,7 @@ def _slender_setup(L: np.ndarray, model: SlenderBody):
 
 def _image_rule(model: SlenderBody, L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Composite Gauss rule on [0, 1] for the near wall images: pieces of length <= 2 gap."""
+    assert model.wall is not None  # called for a model with a wall only
     h = float(np.max(L)) / model.points_per_link
     pieces = max(1, math.ceil(h / (2.0 * model.wall.gap) - 1e-12))
     if pieces > IMAGE_MAX_PIECES:
@@ -258,7 +257,7 @@ def _cargo_setup_cached(lengths: tuple, model: SlenderBody, cargo: Cargo):
     (relative to the link's end, ``(S, 3)`` [m]), their ``eps^2`` [m^2], the panels' rules for
     the coupling (:func:`magswim.hydro.stokeslets.panel_point_matrix`) and the lower Cholesky
     factor of the sphere's own block ``M_ss`` (``3S x 3S``); cached (factorising ``M_ss``
-    costs about 10 ms at 192 points, several direct evaluations), arrays read-only."""
+    costs several direct evaluations), arrays read-only."""
     L = np.array(lengths)
     n = L.size
     P = model.points_per_link
@@ -324,7 +323,7 @@ def _slender_matrices(th: np.ndarray, L: np.ndarray, model: SlenderBody, setup=N
     start = (joints[:-1, None, :] + np.arange(P)[None, :, None] * (L / P)[:, None, None]
              * t[:, None, :]).reshape(-1, 2)
     wall = model.wall is not None
-    z0 = model.wall.gap if wall else 0.0
+    z0 = model.wall.gap if model.wall is not None else 0.0
     A = np.empty((n * P, 3))
     A[:, :2] = start
     A[:, 2] = z0

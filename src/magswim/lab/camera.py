@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterator
 from os import PathLike
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, cast, runtime_checkable
 
 import cv2
 import numpy as np
@@ -117,7 +117,7 @@ class VideoCamera:
             return None, t
         if self.grayscale and frame.ndim == 3:
             frame = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
-        return frame, t
+        return cast(NDArray[np.uint8], frame), t  # VideoCapture decodes 8-bit frames
 
     def release(self) -> None:
         """Close the device or file."""
@@ -174,7 +174,7 @@ class RenderedCamera:
         fps: float | None = None,
         max_frames: int | None = None,
         clock: Callable[[], float] = time.monotonic,
-        **render_kwargs: object,
+        **render_kwargs: Any,
     ) -> None:
         self.lengths = np.asarray(lengths, dtype=float)
         self.width = float(width)
@@ -193,14 +193,18 @@ class RenderedCamera:
         self._clock = clock
         self._t0 = clock()
         seed = render_kwargs.pop("seed", None)
-        self._seed_seq = np.random.SeedSequence(seed)  # type: ignore[arg-type]
+        self._seed_seq = np.random.SeedSequence(seed)
         # lighting and distractors fixed for the whole "video"
         self._static_seed = int(self._seed_seq.generate_state(1)[0])
         self._kwargs = render_kwargs
         distractors = render_kwargs.get("distractors", 0)
         if isinstance(distractors, (int, np.integer)) and distractors > 0:
             # place the discs once, away from the whole known path (or the first pose)
-            path = self._poses if self._poses is not None else np.asarray(self._fn(0.0), float)
+            if self._poses is not None:
+                path = self._poses
+            else:
+                assert self._fn is not None  # no pose sequence: a callable source
+                path = np.asarray(self._fn(0.0), float)
             size = render_kwargs.get("size", (640, 480))
             origin = render_kwargs.get("origin_px") or ((size[0] - 1) / 2.0, (size[1] - 1) / 2.0)
             joints = world_to_pixel(joint_positions(path, self.lengths), self.px_per_m, origin)
@@ -249,23 +253,26 @@ class RenderedCamera:
         joints_px = world_to_pixel(joints_m, self.px_per_m, origin)
         width_px = self.width * self.px_per_m
         if self._scene is None:
-            blur = float(kw.get("blur", 1.0))  # type: ignore[arg-type]
+            blur = float(kw.get("blur", 1.0))
             self._scene = Scene.build(
-                (w, h), width_px, blur, float(kw.get("uneven_lighting", 0.0)),  # type: ignore
+                (w, h), width_px, blur, float(kw.get("uneven_lighting", 0.0)),
                 kw.get("distractors", 0), joints_px[0],
                 np.random.default_rng(self._static_seed),
-                float(kw.get("background", 210.0)), float(kw.get("foreground", 50.0)),  # type: ignore
-                int(kw.get("supersample", 4)),  # type: ignore[arg-type]
+                float(kw.get("background", 210.0)), float(kw.get("foreground", 50.0)),
+                int(kw.get("supersample", 4)),
             )
         img, in_view = self._scene.clean(joints_px[0], bool(kw.get("color", False)))
-        noise_sigma = float(kw.get("noise_sigma", 3.0))  # type: ignore[arg-type]
+        noise_sigma = float(kw.get("noise_sigma", 3.0))
         if noise_sigma > 0:
             seed = int(np.random.SeedSequence([self._static_seed, self._i]).generate_state(1)[0])
             cv2.setRNGSeed(seed & 0x7FFF_FFFF)
             noise = np.empty_like(img)
-            cv2.randn(noise, 0.0, noise_sigma)
-            img = cv2.add(img, noise)
-        frame = cv2.convertScaleAbs(cv2.max(img, 0.0))  # round and saturate to 0..255
+            # the cv2 stubs type mean and stddev as arrays; OpenCV takes scalars too
+            cv2.randn(noise, 0.0, noise_sigma)  # type: ignore[call-overload]
+            img = cast(NDArray[np.float32], cv2.add(img, noise))  # float32 + float32
+        # round and saturate to 0..255 (the cv2 stubs type src2 as an array; a scalar works)
+        frame = cast(NDArray[np.uint8],
+                     cv2.convertScaleAbs(cv2.max(img, 0.0)))  # type: ignore[call-overload]
         truth = RenderTruth(poses=poses, joints_m=joints_m, joints_px=joints_px,
                             in_view=np.array([in_view]), distractors_px=self._scene.discs,
                             width_px=float(width_px), px_per_m=self.px_per_m, origin_px=origin)

@@ -74,6 +74,8 @@ from .._json import json_default
 from .monitor import RunMonitor
 
 if TYPE_CHECKING:
+    import uvicorn
+
     from .record import RunLog
 
 __all__ = ["DashboardMonitor", "DashboardServer", "DashboardExtraMissing", "require_extra",
@@ -426,12 +428,12 @@ class DashboardServer:
         self._run_id: str | None = None
         self._closing = False
         self._loop: asyncio.AbstractEventLoop | None = None
-        self._server = None
+        self._server: uvicorn.Server | None = None
         self._thread: threading.Thread | None = None
         self._sock: socket.socket | None = None
         self._static = {name: (resources.files("magswim.lab") / "dashboard_static" / name)
                         .read_text(encoding="utf-8") for name in _STATIC}
-        self._replay = None
+        self._replay: RunLog | None = None
         if record is not None:
             self._load_record(record)
 
@@ -519,6 +521,7 @@ class DashboardServer:
     def wait(self, poll: float = 0.5) -> None:
         """Block until the server stops (``runs view`` serves until Ctrl-C)."""
         while self.running:
+            assert self._thread is not None  # running means started
             self._thread.join(poll)
 
     def __enter__(self) -> DashboardServer:
@@ -532,12 +535,14 @@ class DashboardServer:
         """State, reason, status, link health and counters (what each update carries)."""
         if self.mode == "replay":
             log = self._replay
+            assert log is not None  # a replay loads its record in __init__
             stop = log.stop or {}
             return {"mode": "replay", "run": log.run_id, "state": "stopped",
                     "reason": log.reason, "status": log.status,
                     "link_health": stop.get("link_health", {}), "jitter": stop.get("jitter", {}),
                     "clients": len(self._clients), "docs": len(self._docs)}
         m = self.monitor
+        assert m is not None  # live mode: __init__ requires the monitor
         return {"mode": "live", "run": m.run_id, "state": m.run_state, "reason": m.reason,
                 "status": m.status, "link_health": dict(m.link_health),
                 "dropped": m.dropped, "published": m.published, "frame_t": m.latest_frame_t,
@@ -582,6 +587,7 @@ class DashboardServer:
 
     def _drain_once(self) -> bool:
         m = self.monitor
+        assert m is not None  # drained in live mode only
         if m.run_id != self._run_id and m.run_id is not None:
             self._run_id = m.run_id
             self._info = run_info(m.start_doc)
@@ -595,6 +601,7 @@ class DashboardServer:
 
     def _current_view(self) -> tuple | None:
         m = self.monitor
+        assert m is not None  # frames come from a live run only
         view = getattr(m, "latest_view", None)
         if view is not None:
             return view
@@ -678,6 +685,7 @@ class DashboardServer:
             detail = "a replay has nothing to control"
         else:
             m = self.monitor
+            assert m is not None  # live mode: __init__ requires the monitor
             if m.run_state == "stopped":
                 detail = f"the run already stopped ({m.status})"
             elif action == "stop":

@@ -9,10 +9,8 @@ Behaviour, following the RoboClaw user manual:
 
 * Bytes are parsed one at a time.  A partial packet is discarded when more than
   ``inter_byte_timeout`` (10 ms) passes between two bytes.
-* Write packets carry a CRC16-CCITT over address, command and data; a bad CRC gets no
-  reply at all.  A good one is executed and acknowledged with ``0xFF``.
-* Read packets are ``[address, command]``; the reply is the data followed by a CRC over
-  the two request bytes and the data.
+* Packets are framed, checked and answered as :mod:`magswim.lab.roboclaw.protocol`
+  describes: a bad CRC gets no reply at all, a good write is executed and acknowledged.
 * Unsupported commands and packets for another address get silence; the rest of such a
   packet is skipped up to the next inter-byte gap.
 * Serial timeout (command 14, units of 100 ms, 0 = off): when no valid packet has
@@ -44,8 +42,7 @@ Physics: each channel is an R-L coil fed by the H-bridge,
 ``dI/dt = (duty * V_batt - R * I) / L``, advanced with the exact exponential solution
 ``I(t0 + dt) = I_inf + (I(t0) - I_inf) exp(-dt R / L)``, ``I_inf = duty V_batt / R``,
 over elapsed clock time whenever the duty changes or a current is read.  Command 49
-reports each current as a signed 16-bit count of 10 mA (two's complement, so a coil
-driven with negative duty reads negative), saturating at the int16 limits.
+reports each current in the protocol's signed counts, saturating at the int16 limits.
 
 Fault injection (thread-safe, usable while the driver runs):
 

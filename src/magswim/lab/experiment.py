@@ -66,12 +66,16 @@ from __future__ import annotations
 
 from functools import partial
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..config import FieldConfig, SwimmerConfig, apply_overrides, read_toml, validate
+
+if TYPE_CHECKING:
+    from ..fields.program import FieldProgram
+    from .camera import Camera
 
 __all__ = ["ExperimentConfig", "ClosedLoopField", "load_experiment", "run_from_config"]
 
@@ -149,7 +153,7 @@ class ClosedLoopField:
             raise ValueError(f"control_period must be > 0 s, got {control_period}")
         self.control_period = float(control_period)
         self._cmd = None
-        self._t_last = None
+        self._t_last: float | None = None
 
     @property
     def max_field(self) -> float:
@@ -254,12 +258,12 @@ def run_from_config(cfg: ExperimentConfig, on_tick=None, on_start=None):
     cfg.check()
     timing = cfg.timing()
     c = cfg.coils
-    mk = dict(radius=c.radius_m, turns=c.turns, wire_resistance=c.resistance_ohm,
-              inductance=c.inductance_H)
+    mk: dict[str, Any] = dict(radius=c.radius_m, turns=c.turns, wire_resistance=c.resistance_ohm,
+                              inductance=c.inductance_H)
     coils = CoilSystem(HelmholtzPair(axis="x", **mk), HelmholtzPair(axis="y", **mk),
                        supply_voltage=c.supply_V, max_current=cfg.driver.max_current_A,
                        max_duty=cfg.driver.max_duty)
-    prog = cfg.field.build()
+    prog: FieldProgram | None = cfg.field.build()
     sw = cfg.swimmer.build(cfg.field.b0, cfg.field.omega, None)
     limits = CoilLimits(cfg.driver.max_duty, cfg.driver.max_current_A)
     px = cfg.camera.px_per_mm * 1e3
@@ -321,6 +325,7 @@ def run_from_config(cfg: ExperimentConfig, on_tick=None, on_start=None):
             on_start(exp)
         return exp
 
+    camera: Camera | None
     if cfg.run.hil:
         clock = VirtualClock() if cfg.run.clock == "virtual" else as_clock(None)
         with SimulatedRig(sw, coils, px_per_m=px, width=width, clock=clock) as rig:

@@ -96,7 +96,7 @@ class RunMonitor:
     # ------------------------------------------------------------------ consumer side
     def drain(self, max_items: int | None = None) -> list[dict]:
         """Take the documents published since the last call (oldest first)."""
-        out = []
+        out: list[dict] = []
         while self._q and (max_items is None or len(out) < max_items):
             out.append(self._q.popleft())
         self._changed.clear()

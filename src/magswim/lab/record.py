@@ -23,8 +23,7 @@ line is skipped on reading.
 
 One run, one record: :class:`RunRecorder` refuses a file that already holds anything; given a
 directory it writes ``<dir>/<run id>.jsonl``. :func:`read_runs` returns every run of a file
-separately (older files that appended several runs included); :func:`read_record` insists on
-exactly one.
+separately (a file may hold several); :func:`read_record` insists on exactly one.
 """
 
 from __future__ import annotations
@@ -312,9 +311,9 @@ class RunLog:
 def read_runs(path: str | Path) -> list[RunLog]:
     """Every run in a record file, each separately, in the order they started.
 
-    Documents are grouped by their ``run`` id; documents without one (files written before
-    run ids) are grouped by the start document that precedes them. A last line cut off by a
-    crash is skipped and counted in ``truncated_lines``.
+    Documents are grouped by their ``run`` id; documents without one are grouped by the start
+    document that precedes them. A last line cut off by a crash is skipped and counted in
+    ``truncated_lines``.
     """
     p = Path(path)
     if not p.exists():

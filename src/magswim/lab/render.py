@@ -22,9 +22,10 @@ link 1 and link ``i`` spans from joint ``p_i`` to
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from os import PathLike
+from typing import cast
 
 import cv2
 import numpy as np
@@ -288,7 +289,7 @@ class Scene:
         mask = self.static.copy()
         in_view = _draw_chain(mask, joints_px, self.width_px, self.supersample)
         if self.blur > 0:
-            mask = cv2.GaussianBlur(mask, (0, 0), self.blur)
+            mask = cast(NDArray[np.float32], cv2.GaussianBlur(mask, (0, 0), self.blur))
         img = self.base - self.scale * mask
         if color:
             img = img[:, :, None] * _GAINS
@@ -426,14 +427,14 @@ def write_video(
     """
     if fps <= 0:
         raise ValueError(f"fps = {fps} must be > 0")
-    seq = list(frames)
+    seq = list(cast("Iterable[ArrayLike]", frames))  # frames along the first axis
     if not seq:
         raise ValueError("frames is empty: nothing to write")
     first = np.asarray(seq[0])
     h, w = first.shape[:2]
     is_color = first.ndim == 3
     writer = cv2.VideoWriter(
-        str(path), cv2.VideoWriter_fourcc(*"MJPG"), float(fps), (w, h), isColor=is_color
+        str(path), cv2.VideoWriter.fourcc(*"MJPG"), float(fps), (w, h), isColor=is_color
     )
     if not writer.isOpened():
         raise OSError(f"OpenCV could not open an MJPG AVI writer for {str(path)!r}")

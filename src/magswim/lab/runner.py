@@ -58,7 +58,7 @@ import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -69,6 +69,10 @@ from .clock import Clock, VirtualClock, as_clock
 from .coils import CoilSystem
 from .record import RunLog, RunRecorder, list_runs, read_record, read_runs
 from .timing import LinkTiming
+
+if TYPE_CHECKING:
+    from .camera import RenderedCamera
+    from .emulator import RoboClawEmulator
 
 __all__ = [
     "FieldDriver",
@@ -645,6 +649,7 @@ class Experiment:
             elif self.controller is not None:
                 B = np.asarray(self.controller.update(t, pose), dtype=float)
             else:
+                assert self.field_program is not None  # open loop (checked in __post_init__)
                 B = self.field_program(t)
             duty = self.coils.duty_for_field(B)
             current = None
@@ -908,11 +913,11 @@ class SimulatedRig:
         self.render = {"blur": 1.0, "noise_sigma": 3.0, "seed": 0, **(render or {})}
         self.clock = as_clock(clock)
         self.emulator_options = dict(emulator_options or {})
-        self.emulator = None
+        self.emulator: RoboClawEmulator | None = None
         self.plant: Plant | None = None
-        self.camera = None
+        self.camera: RenderedCamera | None = None
         self.driver_url: str | None = None
-        self._t0 = None
+        self._t0: float | None = None
 
     @classmethod
     def virtual(cls, swimmer: Swimmer, coils: CoilSystem, **kw) -> SimulatedRig:

@@ -167,6 +167,10 @@ class ReferencePath:
         Spacing [m] of the dense polyline used for metrics (default 20 um).
     """
 
+    # set on a path sampled from a curve (:meth:`curve`) and on its transforms only
+    samples: np.ndarray
+    sample_min_radius: float
+
     def __init__(self, segments: Sequence[Segment], kind: str = "polyline",
                  corners: np.ndarray | None = None, resolution: float = 20e-6):
         if not segments and kind != "point":
@@ -176,7 +180,7 @@ class ReferencePath:
         if corners is None:
             corners = np.array([self.segments[0].start] + [s.end for s in self.segments])
         self.corners = np.asarray(corners, dtype=float)
-        pts = []
+        pts: list[np.ndarray] = []
         for s in self.segments:
             n = max(2, int(math.ceil(s.length / resolution)) + 1)
             q = s.sample(n)

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -43,7 +44,7 @@ from ._geometry import rot, wrap_angle
 
 __all__ = ["Characterization", "RotationResponse", "characterize", "DEFAULT_METHOD"]
 
-#: integrator used for planning and prediction (compiled, ~0.2 ms per period)
+#: integrator used for planning and prediction (compiled)
 DEFAULT_METHOD = Dop853(rtol=1e-10, atol=1e-12)
 
 _CACHE: dict = {}
@@ -393,7 +394,7 @@ class Characterization:
 
     @property
     def rotation(self) -> RotationResponse:
-        """The measured :class:`RotationResponse` (computed on first use, ~0.1 s)."""
+        """The measured :class:`RotationResponse` (computed on first use)."""
         if self._rotation is None:
             self._rotation = self._measure_rotation()
         return self._rotation
@@ -542,7 +543,7 @@ class Characterization:
     # ------------------------------------------------------------------ output
     def to_dict(self, rotation: bool = True) -> dict:
         """JSON-able summary (SI)."""
-        out = {
+        out: dict[str, Any] = {
             "b0_T": self.b0,
             "omega_rad_s": self.omega,
             "period_s": self.period,

@@ -53,7 +53,7 @@ def load_waypoints_csv(path: str | Path) -> np.ndarray:
     p = Path(path)
     if not p.exists():
         raise ValueError(f"path {str(p)!r} does not exist")
-    rows = []
+    rows: list[list[float]] = []
     for lineno, line in enumerate(p.read_text().splitlines(), 1):
         s = line.split("#", 1)[0].strip()
         if not s:

@@ -29,17 +29,7 @@ transient (Floquet multiplier ~0.06 per period). The default control period ``T/
 zero-order-hold delay of only ``T/8`` (a period ``T`` adds ``T/2``, which costs phase margin once
 the camera latency grows), samples the centroid's in-stroke wiggle (~0.06 mm, small against
 ``Delta``) at four phases, and leaves a 30 Hz camera time for processing; much faster rates
-(50 Hz) only chase the wiggle and re-trigger switching transients. Measured on the 5 mm square
-against :meth:`~magswim.planning.harness.Plant.mismatched` (mean of 3 noise seeds; max / RMS
-cross-track error in mm)::
-
-    control period      T/8          T/4          T/2          T
-    mismatch            0.28 / 0.11  0.24 / 0.11  0.30 / 0.11  0.15 / 0.08
-    + latency 0.3 s     0.22 / 0.10  0.17 / 0.10  0.25 / 0.11  0.32 / 0.10
-    nominal plant       0.24 / 0.07  0.19 / 0.06  0.31 / 0.12  0.35 / 0.14
-
-``T/4`` is never the worst and is the best or close to it in every case; ``T`` wins only when the
-latency is small and loses most when it is not.
+(50 Hz) only chase the wiggle and re-trigger switching transients.
 """
 
 from __future__ import annotations

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -108,7 +109,7 @@ class Plant:
         * coils: field 5 % weak, axes turned by 3 deg;
         * drift (30, -20) um/s (about 6 % of the speed), noise 10 um, latency 0.1 s.
         """
-        kw = dict(
+        kw: dict[str, Any] = dict(
             swimmer=paper_swimmer(magnetoviscous=0.09, magnetization_ratio=1.7,
                                   drag_ratio=0.55),
             field_gain=0.95, field_rotation=math.radians(3.0), drift=(30e-6, -20e-6),

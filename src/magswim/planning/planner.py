@@ -344,6 +344,7 @@ def schedule_path(character: Characterization, path: ReferencePath, q0=None, *,
                 delta = np.zeros(2)
             else:
                 from_state = j == 0 or exact
+                offset: Callable[[float], np.ndarray]
                 if from_state:
                     base = ch.centroid(q)
 

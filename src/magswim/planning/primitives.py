@@ -18,8 +18,9 @@ and the measured transient after each switch (:mod:`magswim.planning.characteriz
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -90,7 +91,7 @@ class Schedule:
     rates: np.ndarray
     field: FieldProgram
     kinds: tuple = ()
-    notes: dict = field(default_factory=dict)
+    notes: dict = dataclasses.field(default_factory=dict)
 
     @property
     def t0(self) -> float:
@@ -193,12 +194,12 @@ def turn_schedule(character: Characterization, angle: float, heading: float = 0.
         angles.append(heading + a)
         rates.append(0.0)
         kinds.append("hold")
-    times = np.array(times)
-    angles = np.array(angles)
-    rates = np.array(rates)
+    t_arr = np.array(times)
+    a_arr = np.array(angles)
+    r_arr = np.array(rates)
     notes = {"w_slow_rad_s": w, "turn_rad": a,
              "circle_radius_m": character.radius_for_rate(rate)}
-    return Schedule(times, angles, rates, piecewise_field(character, times, angles, rates),
+    return Schedule(t_arr, a_arr, r_arr, piecewise_field(character, t_arr, a_arr, r_arr),
                     tuple(kinds), notes)
 
 

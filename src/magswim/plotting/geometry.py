@@ -121,6 +121,7 @@ def plot_curl(
         ax.set_ylim(ext[2], ext[3])
     if items or singular:
         axes[0].legend(loc="upper left", fontsize=7, framealpha=0.8)
+    assert im is not None  # both panels drew their image
     cb = fig.colorbar(im, ax=list(axes), shrink=0.9)
     cb.set_label(r"curl J / $L_1$ [1/rad$^2$]" if normalize else r"curl J [m/rad$^2$]")
     return fig

@@ -13,7 +13,7 @@ from ..lab.calibration import TurningTest, turning_time  # noqa: E402
 __all__ = ["plot_turning_time", "plot_run"]
 
 
-def plot_turning_time(test: TurningTest | None = None, h_range=(2e4, 3e5),
+def plot_turning_time(test: TurningTest | None = None, h_range: tuple[float, float] = (2e4, 3e5),
                       measured_h=None, measured_t=None, simulated=None):
     """Turning time [s] against magnetisation [A/m]: closed form, optional simulated points
     ``simulated = (h, t)`` and measured points ``(measured_h, measured_t)``. Returns a Figure."""

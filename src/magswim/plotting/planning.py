@@ -192,6 +192,7 @@ def plan_trajectory(obj: Plan | TrackingResult) -> Trajectory:
         return obj.trajectory
     if isinstance(obj, TrackingResult):
         f = obj.field
+        assert f is not None  # run_open_loop / run_closed_loop record the field
         return Trajectory(t=obj.t, q=obj.q, u=f(obj.t), swimmer=obj.plant.swimmer, field=f,
                           info={"mode": obj.mode})
     raise ValueError(f"obj must be a Plan or a TrackingResult, got {type(obj).__name__}")

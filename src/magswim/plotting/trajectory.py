@@ -185,6 +185,7 @@ def animate(traj: Trajectory, path: str | Path, fps: int = 25, max_frames: int =
         return trail, body, txt
 
     anim = animation.FuncAnimation(fig, update, frames=n, blit=True)
+    writer: animation.AbstractMovieWriter
     if suffix == ".mp4":
         import imageio_ffmpeg
 

@@ -6,7 +6,6 @@ Methods (:mod:`magswim.simulate.methods`) integrate single problems and batches 
 
 from .api import DEFAULT_BATCH_METHOD, DEFAULT_METHOD, simulate, simulate_batch
 from .methods import (
-    DEPRECATED_METHOD_NAMES,
     METHOD_NAMES,
     RK4,
     Dop853,
@@ -24,7 +23,6 @@ from .trajectory import BatchTrajectory, Trajectory, load_trajectory
 __all__ = [
     "DEFAULT_BATCH_METHOD",
     "DEFAULT_METHOD",
-    "DEPRECATED_METHOD_NAMES",
     "METHOD_NAMES",
     "RK4",
     "BatchTrajectory",

@@ -20,8 +20,8 @@ side) and integrating through the same *stops* as :func:`magswim.simulate._core.
   test, contraction estimate and the predicted-divergence step reduction as in ``RADAU5``; the
   starting guess extrapolates the last step's collocation polynomial. From a zero guess (the
   first step, after a switch) at least three iterations are made: the first correction is the
-  whole increment, and the contraction estimated from it let a tolerance-sized Newton error
-  through (a run with 20 switches was 30 times less accurate than without them).
+  whole increment, and a contraction estimated from it lets a tolerance-sized Newton error
+  through.
 * **Structure.** The right-hand side depends on ``t`` and the angles only, so ``J`` is stored as
   its ``(N+2, N)`` angle columns, the Newton iterations run on the ``N`` angles (``N x N``
   factorisations), and ``x, y`` are not iterated at all. After convergence their stage
@@ -30,10 +30,9 @@ side) and integrating through the same *stops* as :func:`magswim.simulate._core.
   :func:`magswim.model.connection`): ``Z_xy = h A (C(Y) K)`` with the angles' stage derivatives
   ``K = (h A)^-1 Z_theta``. The plain quadrature ``h A F_xy(Y)`` would multiply the stiff modes'
   leftover Newton error by ``h |lambda|`` (``F_xy`` depends on the angles through the
-  stiffness): it made the positions ~1000 times less accurate than the angles on the 40-link
-  filament, and iterating ``x, y`` with the angles confuses the contraction estimate the same
+  stiffness), and iterating ``x, y`` with the angles confuses the contraction estimate the same
   way. The error estimate's ``x, y`` follow from its angles through ``C`` too (:func:`_estimate`;
-  the back-substitution with ``J_xy`` of an older Jacobian made the step size collapse).
+  a back-substitution with ``J_xy`` of an older Jacobian makes the step size collapse).
 * **Error estimate.** Hairer's embedded 3rd-order estimate filtered through the real matrix,
   ``err = (gamma/h - J)^-1 (f(t, y) + (d_1 Z_1 + d_2 Z_2 + d_3 Z_3)/h)`` over the whole state,
   with the second solve (``f`` at ``y + err``) for stiff components after a rejected (or the
@@ -68,10 +67,6 @@ side) and integrating through the same *stops* as :func:`magswim.simulate._core.
   (:func:`magswim.simulate._core.stage_time`), and nothing that assumes smoothness crosses it:
   the Newton starting guess restarts from zero, the Jacobian and the factorisations are
   recomputed, and the predictive controller and the Newton contraction estimate restart.
-
-Measured (``benchmarks/bench_stiff.py``; ``docs/architecture.md`` has the figures): on the
-40-link filament over one period at equal accuracy over 10 times faster than scipy's LSODA (the
-fastest of scipy's stiff methods there); a step's cost grows like N.
 
 Entry points: :func:`radau_solve` (one swimmer) and :func:`radau_solve_batch` (``prange``).
 Compilation follows :mod:`magswim._jit` (``KERNEL`` entries; the LU helpers and the chain's
@@ -146,8 +141,7 @@ def controls(thet: float | None = None, safety: float = 0.9, fac_min: float = 0.
     keep : float, optional
         Keep the step (and the factorisations) when the controller asks for a ratio in
         ``[1, keep]`` and the Jacobian is kept (``RADAU5``'s ``QUOT2``, 1.2 there). Default 1.2
-        for the chain's solve, 2.0 for the dense one (a dense factorisation pair costs about as
-        much as the rest of a step; 2.0 was faster than 1.2 and 1.5 there).
+        for the chain's solve, 2.0 for the dense one (whose factorisations cost more).
     fnewt : float
         The Newton iterations stop when their predicted remaining error is below ``fnewt`` (in
         units of the internal tolerances; ``RADAU5``'s ``WORK(4)``); 0 takes ``RADAU5``'s

@@ -20,10 +20,8 @@ The three compiled methods are one Runge-Kutta core (:mod:`._core`) with three t
 
 Names (the Python API, the TOML configuration and the CLI use this registry): ``dop853``,
 ``dopri5``, ``rk4``, ``scipy:DOP853``, ``scipy:RK45``, ``scipy:RK23``, ``scipy:Radau``,
-``scipy:BDF``, ``scipy:LSODA``, ``radau5`` (:data:`METHOD_NAMES`). Spellings of earlier
-versions (``"scipy"``, ``"dop853-numba"``, ``"DOPRI5"``, bare scipy names such as ``"Radau"`` or
-``"DOP853"``, which meant scipy's) still work with a :class:`DeprecationWarning` that names the
-new spelling (:data:`DEPRECATED_METHOD_NAMES`).
+``scipy:BDF``, ``scipy:LSODA``, ``radau5`` (:data:`METHOD_NAMES`); any other name is refused
+with the list of these.
 
 Absolute tolerances: the position components are scaled by the first link's length, so
 ``atol`` is in "link lengths" for ``x, y`` and in radians for the angles.
@@ -33,9 +31,8 @@ from __future__ import annotations
 
 import difflib
 import math
-import warnings
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -51,7 +48,6 @@ from ._tableau import RK4 as _RK4_TABLEAU
 from ._tableau import Tableau
 
 __all__ = [
-    "DEPRECATED_METHOD_NAMES",
     "METHOD_NAMES",
     "RK4",
     "BatchProblem",
@@ -115,7 +111,7 @@ class Problem:
     tab_t: np.ndarray
     tab_b: np.ndarray
     atol: np.ndarray
-    events: list | None = None
+    events: Callable | Sequence[Callable] | None = None
 
     @property
     def n_saved(self) -> int:
@@ -445,8 +441,8 @@ class Scipy(Method):
         return f"scipy:{self.method}"
 
     def solve(self, problem):
-        # imported here: scipy.integrate costs about 0.3-1.5 s to import, and only this method
-        # needs it (``import magswim.simulate`` stays light)
+        # imported here: scipy.integrate is slow to import, and only this method needs it
+        # (``import magswim.simulate`` stays light)
         from scipy.integrate import solve_ivp
 
         p = problem
@@ -630,35 +626,16 @@ _FACTORIES: dict[str, Callable[..., Method]] = {
 METHOD_NAMES: tuple[str, ...] = tuple(_FACTORIES)
 """Every method's name, as the Python API, the TOML configuration and the CLI spell it."""
 
-DEPRECATED_METHOD_NAMES: dict[str, str] = {
-    "scipy": "scipy:DOP853",
-    "dop853-numba": "dop853",
-    "DOPRI5": "dopri5",
-    **{m: f"scipy:{m}" for m in SCIPY_METHODS},
-}
-"""Earlier spellings and their names now (accepted with a DeprecationWarning)."""
-
-# the earlier Python API also took its own names in any case ("Scipy", "Dopri5")
-_OLD_CASELESS = {"scipy": "scipy:DOP853", "dopri5": "dopri5", "dop853-numba": "dop853"}
-
-
-def canonical_method_name(name: str, *, stacklevel: int = 2) -> str:
+def canonical_method_name(name: str) -> str:
     """The registry's spelling of a method name.
 
-    A name of :data:`METHOD_NAMES` is returned as it is; an earlier spelling
-    (:data:`DEPRECATED_METHOD_NAMES`) is translated with a :class:`DeprecationWarning` naming the
-    new one; anything else is a ValueError that lists the names (and the closest one).
+    A name of :data:`METHOD_NAMES` is returned as it is; anything else is a ValueError that
+    lists the names (and the closest one).
     """
     if not isinstance(name, str):
         raise ValueError(f"method name must be a string, got {type(name).__name__}")
     if name in _FACTORIES:
         return name
-    new = DEPRECATED_METHOD_NAMES.get(name) or _OLD_CASELESS.get(name.lower())
-    if new is not None:
-        extra = (" (the compiled DOP853 is 'dop853')" if new == "scipy:DOP853" else "")
-        warnings.warn(f"method name {name!r} is deprecated: use {new!r}{extra}",
-                      DeprecationWarning, stacklevel=stacklevel + 1)
-        return new
     close = difflib.get_close_matches(name, METHOD_NAMES, n=1, cutoff=0.6) or [
         m for m in METHOD_NAMES if m.lower() == name.lower()]
     hint = f"; did you mean {close[0]!r}?" if close else ""
@@ -666,23 +643,22 @@ def canonical_method_name(name: str, *, stacklevel: int = 2) -> str:
 
 
 def method_from_name(name: str, *, rtol: float | None = None, atol: float | None = None,
-                     dt: float | None = None, stacklevel: int = 2) -> Method:
+                     dt: float | None = None) -> Method:
     """The method a registry name stands for, with the settings that apply to it (``rtol``,
     ``atol`` for the adaptive and scipy methods, the step ``dt`` [s] for ``rk4``; None keeps the
     method's default)."""
-    key = canonical_method_name(name, stacklevel=stacklevel + 1)
+    key = canonical_method_name(name)
     return _FACTORIES[key](rtol=rtol, atol=atol, dt=dt)
 
 
-def resolve_method(method: Method | str | None, default: Method, *, stacklevel: int = 2
-                   ) -> Method:
+def resolve_method(method: Method | str | None, default: Method) -> Method:
     """A method object from ``None`` (the ``default``), a :class:`Method` or a registry name."""
     if method is None:
         return default
     if isinstance(method, Method):
         return method
     if isinstance(method, str):
-        return method_from_name(method, stacklevel=stacklevel + 1)
+        return method_from_name(method)
     raise ValueError(
         f"method must be Dop853(...), Dopri5(...), RK4(dt), Scipy(...) or one of "
         f"{', '.join(METHOD_NAMES)}; got {method!r}")

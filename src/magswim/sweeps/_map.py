@@ -157,7 +157,9 @@ def _worker_init(threads: int) -> None:
     try:
         import numba
 
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+        # numba.config sets its options at import time, so its types do not list them
+        available = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+        numba.set_num_threads(max(1, min(threads, available)))
     except Exception:  # pragma: no cover - numba missing or already configured
         pass
 
@@ -383,6 +385,7 @@ def map(  # noqa: A001 - the public name is part of the API (sweeps.map)
     # another package path (a script vs the test-suite) still resumes its own store
     fname = str(getattr(func, "__qualname__", type(func).__name__))
     fmodule = str(getattr(func, "__module__", "?"))
+    specs: dict[str, OutputSpec] | None
     if outputs is not None:
         if not isinstance(outputs, Mapping) or not outputs:
             raise ValueError(f"outputs must be a non-empty mapping, got {outputs!r}")
@@ -448,6 +451,7 @@ def map(  # noqa: A001 - the public name is part of the API (sweeps.map)
         if st is not None:
             arrays, done = st.read_all()
         else:
+            assert arrays is not None  # filled in memory (above)
             done = np.ones(layout.shape, dtype=bool)
         info = {"store": str(store) if store is not None else "",
                 "backend": st.backend if st is not None else "memory",
@@ -516,7 +520,7 @@ class _Pool:
     def __init__(self, workers: int, threads: int):
         self.workers = workers
         self.threads = threads
-        self._ex = None
+        self._ex: ProcessPoolExecutor | None = None
 
     def get(self) -> ProcessPoolExecutor:
         if self._ex is None:

@@ -26,10 +26,14 @@ import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from .._json import jsonable
+
+if TYPE_CHECKING:
+    from zarr import Array
 
 __all__ = ["OutputSpec", "Layout", "ZarrStore", "NpzStore", "open_store", "have_zarr"]
 
@@ -262,7 +266,7 @@ class ZarrStore:
         raw = g.attrs.get("magswim_sweep")
         if raw is None:
             raise ValueError(f"store {str(path)!r} is a zarr group but not a magswim sweep")
-        return json.loads(raw)
+        return json.loads(cast(str, raw))  # written as a JSON string (create)
 
     def create(self) -> None:
         import xarray as xr
@@ -300,7 +304,7 @@ class ZarrStore:
         import zarr
 
         g = zarr.open_group(str(self.path), mode="r")
-        done = np.asarray(g["cell_done"][...], dtype=bool)
+        done = np.asarray(cast("Array", g["cell_done"])[...], dtype=bool)
         out = set()
         for cid in self.layout.chunk_ids():
             if np.all(done[self.layout.region(cid)]):
@@ -312,16 +316,17 @@ class ZarrStore:
 
         g = zarr.open_group(str(self.path), mode="r+")
         reg = self.layout.region(cid)
+        # the group's members are the arrays create() wrote
         for k, v in data.items():
-            g[k][reg] = v
-        g["cell_done"][reg] = np.ones([s.stop - s.start for s in reg], dtype=bool)
+            cast("Array", g[k])[reg] = v
+        cast("Array", g["cell_done"])[reg] = np.ones([s.stop - s.start for s in reg], dtype=bool)
 
     def read_all(self) -> tuple[dict, np.ndarray]:
         import zarr
 
         g = zarr.open_group(str(self.path), mode="r")
-        arrays = {k: np.asarray(g[k][...]) for k in self.layout.outputs}
-        return arrays, np.asarray(g["cell_done"][...], dtype=bool)
+        arrays = {k: np.asarray(cast("Array", g[k])[...]) for k in self.layout.outputs}
+        return arrays, np.asarray(cast("Array", g["cell_done"])[...], dtype=bool)
 
 
 def stored_outputs(path) -> dict | None:

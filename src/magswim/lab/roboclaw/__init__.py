@@ -36,6 +36,7 @@ raises the ``ImportError`` of ``import serial``.
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING
 
 from .errors import (
     CoilDriverError,
@@ -74,6 +75,10 @@ from .protocol import (
     packet_duty_m2,
     packet_set_serial_timeout,
 )
+
+if TYPE_CHECKING:  # the lazily loaded names (see _LAZY), for type checkers
+    from .coil import MAX_CONSECUTIVE_FAILURES_RANGE, CoilDriver, CoilLimits, CoilState
+    from .link import LATE_REPLY_WINDOW, REPLY_TIMEOUT_RANGE, RoboClaw
 
 __all__ = [
     "ACK",

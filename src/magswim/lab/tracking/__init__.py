@@ -36,10 +36,9 @@ Pipeline per frame (:meth:`Tracker.update`), module by module:
    ``min_confidence``.
 
 When the previous frame was tracked, only a region of interest around the predicted pose is
-processed (about 1.5 ms CPU per 640x480 frame; full-frame acquisition about 3 ms);
-``benchmarks/bench_tracking.py`` measures it.  On the renderer's frames (6 px wide links,
-10 px/mm) the head stays within 0.03 mm up to noise sigma 15 grey levels and blur 2.5 px
-(tests/lab/test_tracking.py).
+processed (``benchmarks/bench_tracking.py`` measures it against full-frame acquisition).  On
+the renderer's frames (6 px wide links, 10 px/mm) the head stays within 0.03 mm up to noise
+sigma 15 grey levels and blur 2.5 px (tests/lab/test_tracking.py).
 
 Modules
 -------

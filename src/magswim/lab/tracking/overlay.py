@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from os import PathLike
+from typing import cast
 
 import cv2
 import numpy as np
@@ -45,8 +46,9 @@ def annotate(
         confidence (or the loss reason) written in the corner.
     """
     frame = np.asarray(frame)
+    img: NDArray[np.uint8]
     if frame.ndim == 2:
-        img = cv2.cvtColor(frame.astype(np.uint8), cv2.COLOR_GRAY2BGR)
+        img = cast(NDArray[np.uint8], cv2.cvtColor(frame.astype(np.uint8), cv2.COLOR_GRAY2BGR))
     else:
         img = np.ascontiguousarray(frame[:, :, :3], dtype=np.uint8).copy()
     one = 16

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, cast
 
 import cv2
 import numpy as np
@@ -43,7 +43,7 @@ def _to_gray(frame: NDArray) -> NDArray[np.uint8]:
         raise ValueError(f"frame must be (H, W), (H, W, 3) or (H, W, 4), got {frame.shape}")
     if frame.dtype != np.uint8:
         frame = np.clip(frame, 0, 255).astype(np.uint8)
-    return frame
+    return cast(NDArray[np.uint8], frame)  # 8-bit after the conversions above
 
 
 def _background(gray: NDArray[np.uint8], width_px: float) -> NDArray[np.uint8]:
@@ -54,7 +54,7 @@ def _background(gray: NDArray[np.uint8], width_px: float) -> NDArray[np.uint8]:
     k = 2 * max(1, math.ceil(width_px / _BG_FACTOR)) + 1
     small = cv2.dilate(small, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
     small = cv2.blur(small, (3, 3))
-    return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
+    return cast(NDArray[np.uint8], cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR))
 
 
 def static_background(
@@ -186,31 +186,34 @@ def _segment(
     g_raw = g
     if smooth_px > 0:
         k = 2 * math.ceil(2.0 * smooth_px) + 1  # kernel truncated at 2 sigma
-        g = cv2.GaussianBlur(g, (k, k), smooth_px)
+        g = cast(NDArray[np.uint8], cv2.GaussianBlur(g, (k, k), smooth_px))
     if static_bg is not None:
         bg = static_bg
     else:
         bg = _background(g, width_px)
-    d = cv2.subtract(bg, g)
-    d_raw = cv2.subtract(bg, g_raw) if g_raw is not g else d
+    # OpenCV keeps the inputs' 8-bit depth (saturating); its stubs return a generic image
+    d = cast(NDArray[np.uint8], cv2.subtract(bg, g))
+    d_raw = cast(NDArray[np.uint8], cv2.subtract(bg, g_raw)) if g_raw is not g else d
     step = 1 if d.size <= 65536 else 2  # subsample big regions for the statistics
     sub = (slice(None, None, step), slice(None, None, step))
     hist_d = _hist256(d[sub])
-    hist_l = _hist256(cv2.subtract(g[sub], bg[sub]))
+    hist_l = _hist256(cast(NDArray[np.uint8], cv2.subtract(g[sub], bg[sub])))
     med, sigma, otsu = _hist_stats(hist_d, hist_l)
     dmax = float(d.max())
     if dmax - med < min_contrast:
         why = f"no blob: darkest pixel {dmax - med:.1f} < min_contrast {min_contrast}"
         return d, d_raw, np.zeros_like(d), why
     floor = med + max(noise_floor_sigmas * sigma, 0.5 * min_contrast)
+    mask: NDArray[np.uint8]
     if threshold == "adaptive":
         block = 2 * int(2.0 * width_px + 8) + 1
-        mask = cv2.adaptiveThreshold(
+        mask = cast(NDArray[np.uint8], cv2.adaptiveThreshold(
             g, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, block, floor - med
-        )
+        ))
     else:
-        t = otsu if threshold == "otsu" else float(threshold)  # type: ignore[arg-type]
-        _, mask = cv2.threshold(d, max(t, floor), 1, cv2.THRESH_BINARY)
+        t = otsu if threshold == "otsu" else float(threshold)
+        _, thr = cv2.threshold(d, max(t, floor), 1, cv2.THRESH_BINARY)
+        mask = cast(NDArray[np.uint8], thr)
     return d, d_raw, mask, ""
 
 
@@ -245,10 +248,8 @@ class _Blob:
     of ``sigma_eff`` (optics plus the tracker's own smoothing) the half-maximum
     width exceeds ``w`` by 3 % at ``sigma_eff = w / 4``, 7 % at ``0.3 w`` and 35 %
     at ``0.48 w`` (2.9 px for 6 px), whereas the area above the Otsu level, about
-    a third of the peak, grows by ``~ perimeter x sigma_eff`` (measured on
-    rendered 6 px links, blur 0 -> 2.5 px: Otsu area 1.2 -> 1.6 x expected,
-    half-contrast area 1.05 -> 1.4 x).  Faint noise pixels attached to the region
-    do not count either.
+    a third of the peak, grows by ``~ perimeter x sigma_eff``.  Faint noise pixels
+    attached to the region do not count either.
 
     Attributes
     ----------

@@ -22,7 +22,7 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from os import PathLike
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Literal, cast
 
 import cv2
 import numpy as np
@@ -85,9 +85,7 @@ class Tracker:
         Results below this confidence are reported lost.
     area_range : tuple of float, default (0.5, 2.0)
         Accepted half-contrast blob area (see ``Pose.area_px``) as a fraction of
-        the expected area ``sum(L) w + pi w^2 / 4``.  Measured ratio on rendered
-        6 px wide links: 1.05-1.1 sharp, 1.1 at 1 px blur, 1.25 at 2 px, 1.4 at
-        2.5 px.
+        the expected area ``sum(L) w + pi w^2 / 4``.
     min_contrast : float, default 20.0
         Minimum darkness [grey levels] of the swimmer relative to the background.
     search_margin_px : float, optional
@@ -168,7 +166,7 @@ class Tracker:
         self.max_joint_angle = float(max_joint_angle)
         self.background = None if background is None else _to_gray(background)
         if self.background is not None and not self.dark_on_light:
-            self.background = cv2.bitwise_not(self.background)
+            self.background = cast(NDArray[np.uint8], cv2.bitwise_not(self.background))
         s = calibration.px_per_m
         self.lengths_px = self.lengths * s
         self.width_px = self.width * s
@@ -185,7 +183,8 @@ class Tracker:
         self._background_s = self.background
         if self.background is not None and self.smooth_px > 0:
             k = 2 * math.ceil(2.0 * self.smooth_px) + 1
-            self._background_s = cv2.GaussianBlur(self.background, (k, k), self.smooth_px)
+            self._background_s = cast(NDArray[np.uint8],
+                                      cv2.GaussianBlur(self.background, (k, k), self.smooth_px))
         self.search_margin_px = (
             3.0 * self.width_px + 12.0 if search_margin_px is None else float(search_margin_px)
         )
@@ -234,7 +233,7 @@ class Tracker:
         """
         gray = _to_gray(frame)
         if not self.dark_on_light:
-            gray = cv2.bitwise_not(gray)
+            gray = cast(NDArray[np.uint8], cv2.bitwise_not(gray))
         if self.background is not None and self.background.shape != gray.shape:
             raise ValueError(
                 f"frame is {gray.shape[::-1]} px but the background is "
@@ -322,7 +321,7 @@ class Tracker:
             return fail(f"no blob: largest dark region {a_max:.0f} px^2 < 10 % of expected", a_max)
         h_full, w_full = gray.shape
 
-        def cut_by_frame(rect: tuple[int, int, int, int]) -> bool:
+        def cut_by_frame(rect: Sequence[int]) -> bool:
             x, y, bw, bh = rect
             return u0 + x <= 0 or v0 + y <= 0 or u0 + x + bw >= w_full or v0 + y + bh >= h_full
 
@@ -330,12 +329,12 @@ class Tracker:
         # plausibility by the half-contrast area (see _Blob), evaluated for every blob
         # large enough to be the swimmer and not so large that it cannot be
         evaluated = np.flatnonzero((areas >= lo * a_exp) & (areas <= _MAX_MASK_AREA * a_exp))
-        blobs = {int(i): _Blob.of(contours[i], mask, d) for i in evaluated}
+        blobs = {int(i): _Blob.of(contours[int(i)], mask, d) for i in evaluated}
         half = np.array([b.half_area for b in blobs.values()])
         cand = np.array([i for i, b in blobs.items() if lo * a_exp <= b.half_area <= hi * a_exp])
         if cand.size == 0:
             big = np.flatnonzero(areas >= 0.1 * a_exp)
-            if any(cut_by_frame(cv2.boundingRect(contours[i])) for i in big):
+            if any(cut_by_frame(cv2.boundingRect(contours[int(i)])) for i in big):
                 return fail("swimmer leaving the view: blob cut by the frame border", a_max)
             a_off, kind = (float(half.max()), "half-contrast") if half.size else (a_max, "mask")
             return fail(
