@@ -104,11 +104,15 @@ def test_current_rises_with_rl_time_constant() -> None:
             link.duty_m1m2(raw, -raw)
             t1 = time.monotonic()
             samples = []
-            while time.monotonic() - t1 < 5 * tau:
+            # until a read is sent after 5 tau (a read that a busy machine delays cannot end
+            # the loop early: the last one's request follows the 5 tau mark)
+            while True:
                 ra = time.monotonic()
                 i1, i2 = link.read_currents()
                 rb = time.monotonic()
                 samples.append((ra, rb, i1, i2))
+                if ra - t1 >= 5 * tau:
+                    break
                 time.sleep(0.003)
 
     assert len(samples) >= 5
